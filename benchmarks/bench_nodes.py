@@ -25,9 +25,9 @@ import sys
 import time
 import uuid
 
-from bench.campaign import campaign_runs, lab_setup, run_in_process
+from bench.runs.setup import campaign_runs, lab_setup, run_in_process
 from bench.config import load_config, merge
-from bench.node_executor import NodeExecutor
+from bench.lab.node_executor import NodeExecutor
 from bench.nodes.common import NODE_NAMES
 from bench.transport import keys
 from bench.transport.testing import free_port
@@ -122,7 +122,7 @@ def tap_scaling(duration_s: float, taps: list[int]) -> None:
     with NodeExecutor(cfg, bench) as ex:
         rendezvous = ex.params.rendezvous
         for n in [*taps, taps[0]]:  # the first count again at the end: the drift of the machine's load
-            code = ("import sys; from bench.tap import tap; "
+            code = ("import sys; from bench.cli.tap import tap; "
                     "tap(sys.argv[1], [sys.argv[2]], duration_s=None, out=lambda line: None)")
             procs = [subprocess.Popen([sys.executable, "-c", code, f"{keys.bench_root(bench)}/platform/*", rendezvous],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]

@@ -18,7 +18,7 @@ import numpy as np
 from scipy import signal
 
 from bench.config import load_config
-from bench.reproduce import run_campaign
+from bench.lab.reproduce import run_campaign
 from meter.simulation import ModalSimulator
 
 

@@ -6,7 +6,7 @@ The executor and ``bench up`` start the nodes this way, so they do not depend on
 
 import sys
 
-from bench.cli_nodes import node_group
+from bench.cli.nodes import node_group
 
 if __name__ == "__main__":
     sys.exit(node_group.main(prog_name="python -m bench.nodes"))

@@ -1,6 +1,6 @@
 """What the three node processes share: stream layouts, the ``start_run`` request, run state, commands.
 
-A run is started by a client (``bench.node_executor.NodeExecutor``) with ``cmd/start_run`` on each node,
+A run is started by a client (``bench.lab.node_executor.NodeExecutor``) with ``cmd/start_run`` on each node,
 estimator first, then meter, then platform (the source). The request is one JSON object::
 
     {"run_id": "table2_1-3f2a9c01",          # any short string; every block of the run carries it
@@ -8,7 +8,7 @@ estimator first, then meter, then platform (the source). The request is one JSON
      "spec": {"name": ..., "kind": ..., ...},  # a RunSpec, arrays as lists (spec_to_json)
      "duration_s": 2.5, "block_size": 2400}
 
-Each node rebuilds the library objects from it exactly as ``bench.campaign.run_in_process`` does, so the
+Each node rebuilds the library objects from it exactly as ``bench.runs.setup.run_in_process`` does, so the
 numbers through the nodes equal the in-process ones bit for bit. Every node answers ``cmd/run_status``
 (state ``idle|armed|running|done|error|aborted``, counters, stage time) and ``cmd/abort_run``; a new
 ``start_run`` supersedes (aborts) the node's previous run. Blocks of another run (other ``run_id``, or
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.campaign import RUN_KINDS, LabSetup, RunSpec, lab_setup
+from bench.runs.setup import RUN_KINDS, LabSetup, RunSpec, lab_setup
 from bench.config import ConfigError, default_config, merge
-from bench.stages import ESTIMATOR_CHANNELS
+from bench.runs.stages import ESTIMATOR_CHANNELS
 from bench.transport.node import Node
 from meter.modal import CASING_AXES
 

@@ -6,13 +6,13 @@ stream by first sample until every part of a sample range ``[a, a + n)`` is ther
 the sensors, and with the drive on the drive and the Delta-phi outputs of that range (indices
 ``ceil(a / d) .. ceil((a + n) / d) - 1`` of the phase stream, ``d`` = output decimation). Then it calls
 ``EstimatorStage.process`` with exactly the arrays, in the order and block split, that
-``bench.campaign.run_in_process`` passes, so the result is bit-identical.
+``bench.runs.setup.run_in_process`` passes, so the result is bit-identical.
 
 Every :data:`PSD_EVERY_AVERAGES` Welch averages (and at the end) it publishes the diagonal of the partial
 cross-spectral matrix on ``estimator/psd`` (a block whose sample axis is frequency: column ``b`` is at
 ``b * df_hz``, header ``df_hz``, ``averages``; ``first_sample`` counts columns over the stream so the
 order checks hold). At the end of the run it reports ``done`` and serves the
-:class:`~bench.stages.EstimatorResult`: the whole of it as one block on the queryable
+:class:`~bench.runs.stages.EstimatorResult`: the whole of it as one block on the queryable
 ``estimator/result`` (:func:`encode_result`), its scalars as JSON on ``cmd/result``.
 
 Nothing is mixed up silently: a gap, a block that does not fit the run, differing block boundaries
@@ -44,7 +44,7 @@ from bench.nodes.common import (
     StreamLayout,
     StreamRates,
 )
-from bench.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
+from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
 from bench.transport import keys
 from bench.transport.codec import Block, Gap, decode_block, encode_block
 from bench.transport.node import Node

@@ -1,7 +1,7 @@
 """The meter node (``bench meter``): casing motion in, the as-built meter's signals out.
 
 Subscribes to ``platform/casing`` (6 channels at fs, validated by the subscriber) and, per run, feeds
-each block to the meter built exactly as ``bench.campaign.make_meter`` builds it, publishing one block
+each block to the meter built exactly as ``bench.runs.setup.make_meter`` builds it, publishing one block
 per input block on:
 
 * ``meter/sensors``: s1, s2 [m] as measured;
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.campaign import TubeOnly, make_meter
+from bench.runs.setup import TubeOnly, make_meter
 from bench.nodes.common import (
     METER_CASING_ACCELEROMETERS,
     METER_DRIVE,

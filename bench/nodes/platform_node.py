@@ -1,7 +1,7 @@
 """The platform node (``bench platform``): excitation -> Stewart platform -> accelerometers, streamed.
 
 Per run (``cmd/start_run``, see :mod:`bench.nodes.common`) it builds the platform stage exactly as
-``bench.campaign.make_platform_stage`` does and, on its main thread, publishes block by block:
+``bench.runs.setup.make_platform_stage`` does and, on its main thread, publishes block by block:
 
 * ``platform/casing``: a0 at the meter origin, physical [m/s^2, rad/s^2] (the meter's input);
 * ``platform/accelerometers``: the six leg accelerometers as the DAQ reads them [m/s^2].
@@ -21,7 +21,7 @@ import threading
 import time
 from typing import Any
 
-from bench.campaign import make_platform_stage
+from bench.runs.setup import make_platform_stage
 from bench.nodes.common import (
     PLATFORM_ACCELEROMETERS,
     PLATFORM_CASING,

@@ -1,7 +1,7 @@
 """``bench up --rerun``: show the bench's streams in Rerun while the nodes run.
 
 A client of the bench (in the ``bench up`` process) subscribes to the nodes' streams and logs them
-through :class:`bench.rerun_view.RerunRecorder` (decimated for display, the saved layout): leg
+through :class:`bench.recording.view.RerunRecorder` (decimated for display, the saved layout): leg
 accelerometers, casing motion, sensors, drive, Delta-phi and flow over time, and the estimator's partial
 PSDs. Runs follow each other on the time line: a new ``run_id`` starts at the next whole second after
 the previous run's last sample. Like ``bench tap``, it is one more consumer of the streams: its work per
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import rerun_blueprint as bp
+from bench.recording import blueprint as bp
 from bench.nodes.common import (
     ESTIMATOR_PSD,
     METER_DRIVE,
@@ -31,7 +31,7 @@ from bench.nodes.common import (
     StreamLayout,
     StreamRates,
 )
-from bench.rerun_view import RerunRecorder, rerun_params
+from bench.recording.view import RerunRecorder, rerun_params
 from bench.transport import keys
 from bench.transport.codec import Block
 from bench.transport.streams import StreamSubscriber

@@ -297,7 +297,7 @@ def launch(
     Parameters
     ----------
     nodes : mapping of str to argv
-        Node name -> command line (e.g. ``[sys.executable, "-m", "bench.cli", "meter", "--bench", bench]``).
+        Node name -> command line (e.g. ``[sys.executable, "-m", "bench.cli.main", "meter", "--bench", bench]``).
         The process must run a :class:`~bench.transport.node.Node` with that name and bench.
     bench : str
         Bench name.

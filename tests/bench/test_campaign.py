@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.analysis import table1, table2
-from bench.campaign import campaign_runs, lab_setup, run_in_process
+from bench.report.tables import table1, table2
+from bench.runs.setup import campaign_runs, lab_setup, run_in_process
 from bench.config import load_config, merge
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
@@ -64,8 +64,8 @@ def test_invalid_campaign_settings_are_named():
 
 @pytest.mark.slow
 def test_full_campaign_meets_the_acceptance_criteria():
-    from bench.reproduce import run_campaign
-    from bench.analysis import campaign_tables
+    from bench.lab.reproduce import run_campaign
+    from bench.report.tables import campaign_tables
 
     setup, results, _ = run_campaign(load_config())
     t1, t2 = campaign_tables(setup, results)

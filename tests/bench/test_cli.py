@@ -2,7 +2,7 @@
 
 import json
 
-from bench.cli import main
+from bench.cli.main import main
 
 
 def test_model_modes_json(capsys):

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from bench.cli import main
-from bench.psd_files import write_psd_csv
+from bench.cli.main import main
+from bench.readers.psd_files import write_psd_csv
 
 
 def test_model_figures_write_png_and_csv(tmp_path):

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.campaign import campaign_runs, lab_setup, run_in_process
-from bench.cli_nodes import register
+from bench.runs.setup import campaign_runs, lab_setup, run_in_process
+from bench.cli.nodes import register
 from bench.config import ConfigError, dumps, load_config, merge
-from bench.node_executor import NodeExecutor, RunIncomplete, reproduce_through_nodes
+from bench.lab.node_executor import NodeExecutor, RunIncomplete, reproduce_through_nodes
 from bench.nodes.common import (
     INPUTS_OF,
     METER_DRIVE,
@@ -90,7 +90,7 @@ def test_run_through_nodes_equals_in_process(bench_a, name):
     local = run_in_process(setup, runs[name])
     assert_same_result(result, local)
     if name == "table2_4":  # and so the same table, to 1e-9 relative
-        from bench.analysis import table2
+        from bench.report.tables import table2
 
         rows = [table2(setup, [r])["experiments"][0] for r in (result, local)]
         for key in ("measured_rms_rad", "model_rms_rad", "a_z_rms_m_s2", "drive_amplitude_m"):
@@ -313,7 +313,7 @@ def test_bench_up_and_down(tmp_path):
     path = tmp_path / "cfg.toml"
     path.write_text(dumps({"transport": cfg["transport"], "experiments": SHORT["experiments"]}))
     bench = f"tu{uuid.uuid4().hex[:6]}"
-    code = ("import click, sys; from bench.cli_nodes import register; g = click.Group(); register(g); "
+    code = ("import click, sys; from bench.cli.nodes import register; g = click.Group(); register(g); "
             "g.main(sys.argv[1:])")
     up = subprocess.Popen([sys.executable, "-c", code, "up", "--bench", bench, "--config", str(path), "--log-dir",
                            str(tmp_path / "logs")], stdout=subprocess.PIPE, text=True)

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.campaign import campaign_runs, lab_setup, make_platform_stage, run_in_process
-from bench.cli_nodes import register
+from bench.runs.setup import campaign_runs, lab_setup, make_platform_stage, run_in_process
+from bench.cli.nodes import register
 from bench.config import dumps
-from bench.node_executor import NodeExecutor, RunIncomplete
+from bench.lab.node_executor import NodeExecutor, RunIncomplete
 from bench.nodes.common import PLATFORM_CASING, start_run_payload
 from bench.transport import keys
 from bench.transport.node import call, get_status
@@ -160,7 +160,7 @@ def test_bench_tap_prints_rate_gaps_and_channel_statistics(rt_bench):
 
 
 def test_reproduce_through_failing_nodes_raises_and_writes_no_table(rt_bench, tmp_path, monkeypatch):
-    from bench.reproduce import reproduce
+    from bench.lab.reproduce import reproduce
 
     for var in ("HOME", "XDG_CONFIG_HOME", "XDG_DATA_HOME"):
         monkeypatch.setenv(var, str(tmp_path / "home" / var.lower()))

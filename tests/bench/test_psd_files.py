@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bench.psd_files import COLUMNS, PsdFileError, read_psd_csv, write_psd_csv
+from bench.readers.psd_files import COLUMNS, PsdFileError, read_psd_csv, write_psd_csv
 
 HEADER = ",".join(COLUMNS)
 

@@ -6,7 +6,7 @@ import pytest
 import rerun.chunk as rc
 
 from bench.config import load_config, merge
-from bench.reproduce import reproduce
+from bench.lab.reproduce import reproduce
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5},
          "analysis": {"transmissibility": {"n_points": 2000}}}

@@ -12,9 +12,9 @@ import pytest
 import rerun.chunk as rc
 from scipy.spatial.transform import Rotation
 
-from bench import rerun_blueprint as bp
+from bench.recording import blueprint as bp
 from bench.config import ConfigError, build, load_config
-from bench.rerun_view import (
+from bench.recording.view import (
     RerunParams,
     RerunRecorder,
     block_start_index,

@@ -7,7 +7,7 @@ import uuid
 import numpy as np
 import pytest
 
-from bench.tap import cli_decoder, tap
+from bench.cli.tap import cli_decoder, tap
 from bench.transport import keys
 from bench.transport.codec import encode_block
 from bench.transport.testing import demo_argv, loopback_params, router

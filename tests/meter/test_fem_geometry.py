@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bench.config import build, load_config
-from bench.models import nominal_model
+from bench.runs.models import nominal_model
 from meter.fem import FemParams, build_fem, rigid_body_modes
 from meter.fem.assembly import assemble_tube
 from meter.fem.geometry import build_mesh

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.campaign import LabSetup, RunResult
+from bench.runs.setup import LabSetup, RunResult
 from bench.config import build
 from estimator.identification import IdentificationParams, ModeEstimate, identify_from_spectrum
 from estimator.rms_error import PhaseErrorParams, rms_phase_error

@@ -13,7 +13,7 @@ from pathlib import Path
 import click
 
 from bench.config import ConfigError, dumps, load_config
-from bench.models import MODEL_NAMES, nominal_model
+from bench.runs.models import MODEL_NAMES, nominal_model
 
 EXIT_USAGE = 2
 EXIT_RUN_FAILED = 1
@@ -80,7 +80,7 @@ def model_modes(model_name: str | None, config_path: Path | None, as_json: bool)
 @config_option
 def model_figures(out_dir: Path, model_name: str | None, config_path: Path | None) -> None:
     """Figures in the manner of the paper's Fig. 3, 4, 5, 6 and 11b, with the CSV data behind each."""
-    from bench.model_figures import write_model_figures
+    from bench.report.model_figures import write_model_figures
 
     cfg = load_config(config_path)
     for path in write_model_figures(cfg, out_dir, model_name):
@@ -97,7 +97,7 @@ def model_figures(out_dir: Path, model_name: str | None, config_path: Path | Non
 def model_error(model_name: str | None, config_path: Path | None, psd_path: Path | None,
                 vc_name: str | None, as_json: bool) -> None:
     """RMS phase and mass-flow error (Eq. 29/33) for a disturbance PSD or a VC curve."""
-    from bench.model_error import model_error_report
+    from bench.report.model_error import model_error_report
 
     if (psd_path is None) == (vc_name is None):
         raise click.UsageError("give exactly one of --psd FILE or --vc NAME")
@@ -112,11 +112,11 @@ def model_error(model_name: str | None, config_path: Path | None, psd_path: Path
 
 def _register_optional_commands() -> None:
     """Commands that live in their own modules: the lab campaign, the Zenoh nodes."""
-    from bench.cli_lab import register as register_lab
+    from bench.cli.lab import register as register_lab
 
     register_lab(cli)
     try:
-        from bench.cli_nodes import register as register_nodes
+        from bench.cli.nodes import register as register_nodes
     except ImportError:  # the node commands are optional until their module exists
         return
     register_nodes(cli)
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         click.echo(f"bench: error: {exc}", err=True)
         return EXIT_USAGE
     except RuntimeError as exc:  # a run that could not complete (a node lost, a stream cut): no tables
-        from bench.node_executor import RunIncomplete
+        from bench.lab.node_executor import RunIncomplete
 
         if not isinstance(exc, RunIncomplete):
             raise

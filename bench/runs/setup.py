@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 
 from bench.config import ConfigError, build
-from bench.excitation_plans import (
+from bench.runs.excitation_plans import (
     RandomForces,
     casing_variance_gains,
     flat_casing_multisine,
     random_force_levels,
 )
-from bench.models import nominal_model
-from bench.stages import EstimatorResult, EstimatorStage, MeterStage, PlatformStage
+from bench.runs.models import nominal_model
+from bench.runs.stages import EstimatorResult, EstimatorStage, MeterStage, PlatformStage
 from estimator.welch import WelchParams
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
 from meter.coriolis_modes import sensitivity_harmonic

@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from bench.analysis import campaign_tables
-from bench.campaign import LabSetup, RunResult, RunSpec, campaign_runs, lab_setup, run_in_process
+from bench.report.tables import campaign_tables
+from bench.runs.setup import LabSetup, RunResult, RunSpec, campaign_runs, lab_setup, run_in_process
 from bench.config import dumps
-from bench.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
-from bench.model_figures import write_model_figures
+from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
+from bench.report.model_figures import write_model_figures
 from meter.modal import CASING_AXES
 
 RunExecutor = Callable[[LabSetup, RunSpec, Callable[[int], None] | None], RunResult]
@@ -76,7 +76,7 @@ def run_campaign(cfg: Mapping[str, Any], duration_s: float | None = None, block_
 
 def _stream_logger(recorder, setup: LabSetup, t_offset_s: float):
     """An observer for :func:`run_in_process` that logs the run's signals (decimated) to Rerun."""
-    from bench import rerun_blueprint as bp
+    from bench.recording import blueprint as bp
 
     def log(p, s1, s2, dphi_index, dphi) -> None:
         t0 = t_offset_s + p.first_sample / setup.fs_hz
@@ -94,7 +94,7 @@ def _stream_logger(recorder, setup: LabSetup, t_offset_s: float):
 
 def _record_run(recorder, setup: LabSetup, result: RunResult, t_offset_s: float) -> None:
     """Log a finished run's spectra to Rerun, against the model curves where the paper has them."""
-    from bench.lab_figures import FIG8_PATHS
+    from bench.report.lab_figures import FIG8_PATHS
     from estimator import frf
     from estimator.transmissibility import transmissibility
 
@@ -156,12 +156,12 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
               rerun_live: bool = False, how: str = "in process", recorder=None) -> CampaignOutcome:
     """The whole campaign: runs, tables, figures, report, config and Rerun recording into ``out_dir``.
 
-    ``recorder`` is an open :class:`~bench.rerun_view.RerunRecorder` to log into (the node path passes the
+    ``recorder`` is an open :class:`~bench.recording.view.RerunRecorder` to log into (the node path passes the
     one that also records the streams); by default one is made for ``out_dir/run.rrd``.
     """
     from contextlib import nullcontext
 
-    from bench.rerun_view import RerunRecorder, rerun_params
+    from bench.recording.view import RerunRecorder, rerun_params
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from bench.config import build
-from bench.models import nominal_model
-from bench.psd_files import read_psd_csv
+from bench.runs.models import nominal_model
+from bench.readers.psd_files import read_psd_csv
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from estimator.vibration_criteria import VcSpectrumParams, vc_psd6
 from meter.lowpass import LowPassParams

@@ -5,7 +5,7 @@ Independent of the physics: every function takes plain arrays. Streams (24 kHz b
 (:func:`display_indices`) and sent in batches of ``display_batch_s`` (one Rerun chunk each), and may be
 recorded at full rate into a second file. Spectra are
 drawn as 2-D line strips over log frequency (:func:`spectrum_strips`; why, see
-:mod:`bench.rerun_blueprint`). Entity paths and the layout are in :mod:`bench.rerun_blueprint`.
+:mod:`bench.recording.blueprint`). Entity paths and the layout are in :mod:`bench.recording.blueprint`.
 
 Live viewing (``[rerun] live_mode``): "spawn" starts the native viewer bound to ``bind_ip`` (loopback)
 and streams to it; "connect" streams to a running viewer or server; "serve" hosts a gRPC server in this
@@ -33,7 +33,7 @@ from urllib.parse import urlsplit
 import numpy as np
 import rerun as rr
 
-from bench import rerun_blueprint as bp
+from bench.recording import blueprint as bp
 
 #: A block's start time may be off the sample grid by this many samples (float rounding) [-].
 TIME_GRID_TOL_SAMPLES = 1e-6
@@ -288,7 +288,7 @@ def _hz_label(f: float) -> str:
 class RerunRecorder:
     """A Rerun recording of one bench run: an ``.rrd`` file and/or a live viewer.
 
-    Use as a context manager; the file holds the default layout (:func:`bench.rerun_blueprint.build_blueprint`).
+    Use as a context manager; the file holds the default layout (:func:`bench.recording.blueprint.build_blueprint`).
 
     Parameters
     ----------
@@ -484,7 +484,7 @@ class RerunRecorder:
         Parameters
         ----------
         entity
-            Entity path, e.g. :data:`bench.rerun_blueprint.LEG_ACCELEROMETERS`.
+            Entity path, e.g. :data:`bench.recording.blueprint.LEG_ACCELEROMETERS`.
         t0_s
             Time of the block's first sample [s], on the sample grid (``t0_s * fs_hz`` an integer).
         fs_hz

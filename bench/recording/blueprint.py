@@ -1,6 +1,6 @@
 """Entity paths of the bench's Rerun recording and its saved layout (blueprint).
 
-One place names every entity the bench logs, so the logging code (:mod:`bench.rerun_view`) and the
+One place names every entity the bench logs, so the logging code (:mod:`bench.recording.view`) and the
 views agree. All streams are on one timeline, :data:`TIMELINE` (a duration, the run's time in s).
 
 Layout (three tabs):
@@ -13,7 +13,7 @@ Layout (three tabs):
 * **Meter**: sensor signals s1, s2 and y_act = (s1 - s2)/2, y_cor = (s1 + s2)/2 [m], drive moment M_act
   [N m], phase difference Delta-phi [rad], mass flow [kg/s], and estimator statistics.
 * **Spectra**: one 2-D view per spectrum entity (PSDs, transfer-function magnitudes, coherence), each
-  with its estimate, the model curve and a drawn grid (see :func:`bench.rerun_view.spectrum_strips`).
+  with its estimate, the model curve and a drawn grid (see :func:`bench.recording.view.spectrum_strips`).
 
 Why 2-D line strips for spectra: in Rerun 0.41 a ``TimeSeriesView`` always plots against the time
 cursor's timeline, so a spectrum cannot be a series over frequency; a ``BarChart`` (it accepts an
@@ -90,7 +90,7 @@ def build_blueprint(
     Parameters
     ----------
     spectrum_views
-        Spectrum entities (as passed to :meth:`bench.rerun_view.RerunRecorder.log_spectrum`), one 2-D
+        Spectrum entities (as passed to :meth:`bench.recording.view.RerunRecorder.log_spectrum`), one 2-D
         view each, in this order.
     time_window_s
         Time series views show this window before the time cursor [s]; 0 shows the whole run.

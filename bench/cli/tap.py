@@ -210,7 +210,7 @@ def tap(
 def cli_decoder(key: str, value: bytes) -> str:
     """A ``zenoh-cli`` decoder: one JSON line per block (header fields and per-channel mean/min/max).
 
-    Register it as entry point ``cmfm = "bench.tap:cli_decoder"`` in the group
+    Register it as entry point ``cmfm = "bench.cli.tap:cli_decoder"`` in the group
     ``zenoh_cli.codecs.decoders`` and run ``zenoh ... subscribe -k 'cmfm/default/**' --decoder cmfm``.
     """
     try:

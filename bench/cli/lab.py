@@ -36,11 +36,11 @@ def reproduce_command(out_dir: Path, config_path: Path | None, duration_s: float
     """
     cfg = load_config(config_path)
     if in_process:
-        from bench.reproduce import reproduce
+        from bench.lab.reproduce import reproduce
 
         outcome = reproduce(cfg, out_dir, duration_s, block_size, progress=not quiet, rerun_live=rerun_live)
     else:
-        from bench.node_executor import reproduce_through_nodes
+        from bench.lab.node_executor import reproduce_through_nodes
 
         outcome = reproduce_through_nodes(cfg, out_dir, duration_s, block_size, progress=not quiet,
                                           rerun_live=rerun_live)

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.config import build  # noqa: E402
-from bench.models import nominal_model  # noqa: E402
+from bench.runs.models import nominal_model  # noqa: E402
 from estimator.rms_error import PhaseErrorParams  # noqa: E402
 from estimator.transmissibility import (  # noqa: E402
     FrequencyGridParams,
@@ -150,6 +150,6 @@ def _mode_shape_figures(cfg: Mapping[str, Any], out_dir: Path) -> list[Path]:
     """Fig. 3 and 4 from the FEM (the only model with a geometry)."""
     if not _available(cfg, "fem"):
         return []
-    from bench.fem_figures import fig3_mode_shapes, fig4_along_path
+    from bench.report.fem_figures import fig3_mode_shapes, fig4_along_path
 
     return fig3_mode_shapes(cfg, out_dir) + fig4_along_path(cfg, out_dir)

@@ -1,7 +1,7 @@
 """Run the campaign through the node processes: :class:`NodeExecutor` and :func:`reproduce_through_nodes`.
 
-``NodeExecutor`` is a run executor for :func:`bench.reproduce.reproduce` (same signature as
-``bench.campaign.run_in_process``). Used as a context manager it starts the rendezvous router and the
+``NodeExecutor`` is a run executor for :func:`bench.lab.reproduce.reproduce` (same signature as
+``bench.runs.setup.run_in_process``). Used as a context manager it starts the rendezvous router and the
 three nodes of one bench (``python -m bench.nodes ...`` with the effective config written to a TOML
 file, so the nodes use exactly the client's config) and stops them all on exit, error or Ctrl-C. Or it
 attaches to a bench already up (``bench up``) with ``launch=False``.
@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from bench.campaign import LabSetup, RunResult, RunSpec, StageTimes, campaign_runs, lab_setup
+from bench.runs.setup import LabSetup, RunResult, RunSpec, StageTimes, campaign_runs, lab_setup
 from bench.config import build, dumps
 from bench.nodes.common import (
     ABORTED,
@@ -441,10 +441,10 @@ def reproduce_through_nodes(cfg: Mapping[str, Any], out_dir: str | Path, duratio
 
     The config and the campaign are validated in this process before any node starts (a ConfigError
     names the bad value and leaves no process behind). Returns the
-    :class:`~bench.reproduce.CampaignOutcome`; raises :class:`RunIncomplete` (no tables written) if a
+    :class:`~bench.lab.reproduce.CampaignOutcome`; raises :class:`RunIncomplete` (no tables written) if a
     run fails.
     """
-    from bench.reproduce import reproduce
+    from bench.lab.reproduce import reproduce
 
     campaign_runs(lab_setup(cfg, duration_s, block_size))
     from bench.nodes.rerun_bridge import RerunBridge

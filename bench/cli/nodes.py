@@ -92,7 +92,7 @@ def up_command(bench, config_path, realtime, rerun_live, log_dir) -> None:
     from contextlib import ExitStack
 
     from bench.config import build, load_config
-    from bench.node_executor import node_argv
+    from bench.lab.node_executor import node_argv
     from bench.nodes.common import StreamRates
     from bench.transport.launcher import LaunchError, launch
     from bench.transport.session import TransportParams
@@ -155,7 +155,7 @@ def down_command(bench, config_path, connect) -> None:
               help="Bench TOML config (its [transport] finds the router).")
 def tap_command(key, duration_s, max_blocks, connect, config_path) -> None:
     """Watch the stream(s) KEY, e.g. cmfm/default/meter/sensors or 'cmfm/default/**'."""
-    from bench.tap import tap
+    from bench.cli.tap import tap
     from bench.transport.session import load_params
 
     if duration_s is not None and duration_s <= 0:

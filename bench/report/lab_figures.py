@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench.campaign import RunResult  # noqa: E402
-from bench.model_figures import write_csv  # noqa: E402
+from bench.runs.setup import RunResult  # noqa: E402
+from bench.report.model_figures import write_csv  # noqa: E402
 from estimator import frf  # noqa: E402
 from estimator.transmissibility import transmissibility  # noqa: E402
 from estimator.vibration_criteria import vc_acceleration_psd, vc_names  # noqa: E402
