@@ -25,7 +25,8 @@ import sys
 import time
 import uuid
 
-from bench.runs.setup import campaign_runs, lab_setup, run_in_process
+from bench.lab.executor import run_in_process
+from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import load_config, merge
 from bench.lab.node_executor import NodeExecutor
 from bench.nodes.common import NODE_NAMES

@@ -18,7 +18,9 @@ import numpy as np
 from scipy import signal
 
 from bench.config import load_config
+from bench.lab.executor import InProcessExecutor
 from bench.lab.reproduce import run_campaign
+from bench.runs.setup import lab_setup
 from meter.simulation import ModalSimulator
 
 
@@ -45,7 +47,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
     args = ap.parse_args()
-    setup, results, wall = run_campaign(load_config(), duration_s=args.duration)
+    cfg = load_config()
+    setup = lab_setup(cfg, args.duration)
+    with InProcessExecutor(cfg) as ex:
+        results, wall = run_campaign(setup, ex)
     simulated = sum(r.duration_s for r in results.values())
     stage = {k: sum(getattr(r.times, k) for r in results.values()) for k in ("excitation_platform", "meter",
                                                                               "estimator")}

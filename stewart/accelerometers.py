@@ -134,3 +134,16 @@ class CasingReconstructor:
         if a.ndim != 2 or a.shape[0] != N_LEGS:
             raise ValueError(f"leg_acc must have shape (6, n), got {a.shape}")
         return self.matrix @ a
+
+
+class CasingAccelerometers:
+    """Accelerometers on the meter casing: physical a0 (6, n) + white noise of one-sided ASD ``asd``
+    [m/s^2/sqrt(Hz)] (the same ASD is used for the rotational channels, in rad/s^2/sqrt(Hz)), drawn
+    sample-major so any block split gives the same stream."""
+
+    def __init__(self, asd: float, fs_hz: float, seed: list[int]):
+        self.rms = float(asd) * np.sqrt(fs_hz / 2)
+        self._rng = np.random.default_rng(seed)
+
+    def process(self, a0: np.ndarray) -> np.ndarray:
+        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms

@@ -24,7 +24,7 @@ def register(cli: click.Group) -> None:
 @click.option("--block-size", "block_size", type=int, default=None, help="Samples per block through the chain.")
 @click.option("--rerun", "rerun_live", is_flag=True, help="Also stream to a live Rerun viewer (loopback only).")
 @click.option("--in-process", "in_process", is_flag=True,
-              help="Run the three stages in this process instead of through the Zenoh nodes.")
+              help="Run the nodes' code in this process on an in-memory bus instead of as Zenoh processes.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def reproduce_command(out_dir: Path, config_path: Path | None, duration_s: float | None, block_size: int | None,
                       rerun_live: bool, in_process: bool, quiet: bool) -> None:
@@ -34,16 +34,11 @@ def reproduce_command(out_dir: Path, config_path: Path | None, duration_s: float
     localhost (a router process is started for the bench); --in-process gives the same tables in one
     process.
     """
+    from bench.lab.reproduce import reproduce
+
     cfg = load_config(config_path)
-    if in_process:
-        from bench.lab.reproduce import reproduce
-
-        outcome = reproduce(cfg, out_dir, duration_s, block_size, progress=not quiet, rerun_live=rerun_live)
-    else:
-        from bench.lab.node_executor import reproduce_through_nodes
-
-        outcome = reproduce_through_nodes(cfg, out_dir, duration_s, block_size, progress=not quiet,
-                                          rerun_live=rerun_live)
+    outcome = reproduce(cfg, out_dir, duration_s, block_size, progress=not quiet, in_process=in_process,
+                        rerun_live=rerun_live)
     click.echo(f"wrote {len(outcome.files) + 3} files to {out_dir}/ "
                f"({outcome.simulated_s:g} s simulated in {outcome.wall_s:.1f} s)")
     for m in outcome.table1["modes"]:

@@ -93,13 +93,13 @@ def up_command(bench, config_path, realtime, rerun_live, log_dir) -> None:
 
     from bench.config import build, load_config
     from bench.lab.node_executor import node_argv
-    from bench.nodes.common import StreamRates
+    from bench.nodes.common import stream_rates
     from bench.transport.launcher import LaunchError, launch
     from bench.transport.session import TransportParams
 
     cfg = load_config(config_path)
     params = build(TransportParams, cfg["transport"], "transport")
-    StreamRates.from_config(cfg)
+    stream_rates(cfg)
     path = None if config_path is None else Path(config_path).resolve()
     try:
         bench_procs = launch({n: node_argv(n, bench, path, realtime) for n in NODE_NAMES}, bench, params=params,
@@ -113,7 +113,11 @@ def up_command(bench, config_path, realtime, rerun_live, log_dir) -> None:
             from bench.nodes.rerun_bridge import RerunBridge
 
             try:
-                stack.enter_context(RerunBridge(bench_procs.session, bench, cfg))
+                from bench.recording.view import rerun_params
+                from bench.transport.streams import bench_subscriber
+
+                stack.enter_context(RerunBridge(bench_subscriber(bench_procs.session, bench), bench,
+                                                stream_rates(cfg), rerun_params(cfg)))
             except RuntimeError as exc:  # no viewer possible (no display, nothing to connect to)
                 click.echo(f"bench up: {exc}; running without Rerun", err=True)
         click.echo(f"stop with Ctrl-C or `bench down --bench {bench}`")

@@ -14,22 +14,23 @@ from __future__ import annotations
 import csv
 import json
 import time
-import uuid
 from collections.abc import Callable, Mapping
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bench.report.tables import campaign_tables
-from bench.runs.setup import LabSetup, RunResult, RunSpec, campaign_runs, lab_setup, run_in_process
 from bench.config import dumps
+from bench.lab.executor import InProcessExecutor
+from bench.nodes.rerun_bridge import RerunBridge
+from bench.recording.view import rerun_params
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
+from bench.report.tables import campaign_tables
+from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup
 from meter.modal import CASING_AXES
-
-RunExecutor = Callable[[LabSetup, RunSpec, Callable[[int], None] | None], RunResult]
 
 
 @dataclass(frozen=True)
@@ -42,12 +43,13 @@ class CampaignOutcome:
     files: list[Path]
 
 
-def run_campaign(cfg: Mapping[str, Any], duration_s: float | None = None, block_size: int | None = None,
-                 progress: bool = False, executor: RunExecutor = run_in_process,
-                 recorder=None) -> tuple[LabSetup, dict[str, RunResult], float]:
-    """Run every campaign run with ``executor`` (in process by default); returns the setup and results."""
+def run_campaign(setup: LabSetup, executor: Callable[..., RunResult], progress: bool = False,
+                 recorder=None) -> tuple[dict[str, RunResult], float]:
+    """Run every campaign run of ``setup`` on ``executor``; the results by run name and the wall time [s].
+
+    ``recorder`` (a :class:`~bench.recording.view.RerunRecorder`) gets each finished run's spectra.
+    """
     t0 = time.perf_counter()
-    setup = lab_setup(cfg, duration_s, block_size)
     runs = campaign_runs(setup)
     total = len(runs) * int(round(setup.duration_s * setup.fs_hz))
     bar = None
@@ -60,36 +62,24 @@ def run_campaign(cfg: Mapping[str, Any], duration_s: float | None = None, block_
         for k, spec in enumerate(runs):
             if bar is not None:
                 bar.set_postfix_str(spec.name)
-            step = bar.update if bar is not None else None
-            if executor is run_in_process and recorder is not None:
-                results[spec.name] = run_in_process(setup, spec, step,
-                                                    observer=_stream_logger(recorder, setup, k * setup.duration_s))
-            else:
-                results[spec.name] = executor(setup, spec, step)
+            results[spec.name] = executor(setup, spec, bar.update if bar is not None else None)
             if recorder is not None:
                 _record_run(recorder, setup, results[spec.name], t_offset_s=k * setup.duration_s)
     finally:
         if bar is not None:
             bar.close()
-    return setup, results, time.perf_counter() - t0
+    return results, time.perf_counter() - t0
 
 
-def _stream_logger(recorder, setup: LabSetup, t_offset_s: float):
-    """An observer for :func:`run_in_process` that logs the run's signals (decimated) to Rerun."""
-    from bench.recording import blueprint as bp
+def open_executor(cfg: Mapping[str, Any], in_process: bool, *, bench: str | None = None, launch: bool = True,
+                  log_dir: str | Path | None = None, realtime: bool = False) -> AbstractContextManager:
+    """The bench a campaign runs on: in this process, or the node processes (started here, or a bench
+    already up with ``launch=False``)."""
+    if in_process:
+        return InProcessExecutor(cfg)
+    from bench.lab.node_executor import NodeExecutor  # needs zenoh
 
-    def log(p, s1, s2, dphi_index, dphi) -> None:
-        t0 = t_offset_s + p.first_sample / setup.fs_hz
-        recorder.log_time_block(bp.LEG_ACCELEROMETERS, t0, setup.fs_hz, p.leg_acceleration_measured,
-                                [f"leg{i + 1}" for i in range(6)])
-        recorder.log_time_block(bp.CASING_LINEAR, t0, setup.fs_hz, p.casing_acceleration[:3], CASING_AXES[:3])
-        recorder.log_time_block(bp.CASING_ANGULAR, t0, setup.fs_hz, p.casing_acceleration[3:], CASING_AXES[3:])
-        recorder.log_time_block(bp.SENSORS, t0, setup.fs_hz, np.vstack([s1, s2]), ("s1", "s2"))
-        if dphi is not None and dphi.size and setup.demodulator.output_decimation == 1:
-            recorder.log_time_block(bp.PHASE, t_offset_s + dphi_index[0] / setup.fs_hz, setup.fs_hz, dphi,
-                                    ("delta_phi",))
-
-    return log
+    return NodeExecutor(cfg, bench, launch=launch, log_dir=log_dir, realtime=realtime)
 
 
 def _record_run(recorder, setup: LabSetup, result: RunResult, t_offset_s: float) -> None:
@@ -152,33 +142,32 @@ def markdown_table(rows: list[Mapping[str, Any]], cols: tuple[str, ...]) -> str:
 
 
 def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = None,
-              block_size: int | None = None, progress: bool = True, executor: RunExecutor = run_in_process,
-              rerun_live: bool = False, how: str = "in process", recorder=None) -> CampaignOutcome:
+              block_size: int | None = None, progress: bool = True, *, in_process: bool = False,
+              rerun_live: bool = False, bench: str | None = None, launch: bool = True,
+              log_dir: str | Path | None = None, realtime: bool = False) -> CampaignOutcome:
     """The whole campaign: runs, tables, figures, report, config and Rerun recording into ``out_dir``.
 
-    ``recorder`` is an open :class:`~bench.recording.view.RerunRecorder` to log into (the node path passes the
-    one that also records the streams); by default one is made for ``out_dir/run.rrd``.
+    The config and the campaign are validated before any bench starts (a ConfigError names the bad value
+    and leaves no process behind). The runs go through the node processes (``bench``: an existing bench
+    with ``launch=False``) or, with ``in_process``, through the same node code in this process. One Rerun
+    recording holds the streams (subscribed on the bench's bus) and each run's spectra. Raises
+    ``RunIncomplete`` (no tables written) if a run fails.
     """
-    from contextlib import nullcontext
-
-    from bench.recording.view import RerunRecorder, rerun_params
-
+    setup = lab_setup(cfg, duration_s, block_size)
+    campaign_runs(setup)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if recorder is None:
-        rec = RerunRecorder("cmfm-bench", f"reproduce-{uuid.uuid4().hex[:8]}", out / "run.rrd", rerun_live, None,
-                            rerun_params(cfg), quiet=not rerun_live)
-        context = rec
-    else:
-        rec, context = recorder, nullcontext()
-    with context:
-        setup, results, wall = run_campaign(cfg, duration_s, block_size, progress, executor, rec)
-        t1, t2 = campaign_tables(setup, results)
+    how = "in process (the nodes' code on the in-memory bus)" if in_process else "through the Zenoh nodes"
+    with open_executor(cfg, in_process, bench=bench, launch=launch, log_dir=log_dir, realtime=realtime) as ex:
+        with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
+                         live=rerun_live) as bridge:
+            results, wall = run_campaign(setup, ex, progress, bridge.recorder)
+    t1, t2 = campaign_tables(setup, results)
     files = write_tables(out, t1, t2)
     files += write_model_figures(cfg, out, setup.nominal.name)
     files += fig8_transmissibility(results, setup.nominal, out)
     files += fig9_psd_estimates(results["broadband"], setup.nominal, out)
-    t2_runs = sorted((r for r in results.values() if r.spec.kind == "table2"), key=lambda r: r.spec.experiment)
+    t2_runs = sorted((r for r in results.values() if r.spec.kind is RunKind.TABLE2), key=lambda r: r.spec.experiment)
     files += fig10_disturbance_psds(t2_runs, out)
     (out / "config.toml").write_text(dumps(cfg))
     simulated = sum(r.duration_s for r in results.values())

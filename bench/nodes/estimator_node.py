@@ -1,12 +1,13 @@
 """The estimator node (``bench estimator``): aligns the measured streams and runs the estimator stage.
 
-Subscribes to ``platform/accelerometers``, ``meter/sensors``, ``meter/drive`` and ``meter/phase`` (every
-block validated for channels and sample rate by its subscriber). Per run it keeps the blocks of each
+Subscribes to its inputs in the dataflow graph: ``platform/accelerometers``, ``meter/sensors``,
+``meter/drive`` and ``meter/phase`` (every block validated for channels and sample rate by its
+subscriber). Per run it keeps the blocks of each
 stream by first sample until every part of a sample range ``[a, a + n)`` is there: the accelerometers,
 the sensors, and with the drive on the drive and the Delta-phi outputs of that range (indices
 ``ceil(a / d) .. ceil((a + n) / d) - 1`` of the phase stream, ``d`` = output decimation). Then it calls
-``EstimatorStage.process`` with exactly the arrays, in the order and block split, that
-``bench.runs.setup.run_in_process`` passes, so the result is bit-identical.
+``EstimatorStage.process`` with the arrays of that range, so the result does not depend on how the
+streams' blocks interleave.
 
 Every :data:`PSD_EVERY_AVERAGES` Welch averages (and at the end) it publishes the diagonal of the partial
 cross-spectral matrix on ``estimator/psd`` (a block whose sample axis is frequency: column ``b`` is at
@@ -21,33 +22,19 @@ between streams or more samples than the run has end the run with an error namin
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-import threading
 import time
 from typing import Any
 
 import numpy as np
-import zenoh
 from scipy import fft
 
-from bench.nodes.common import (
-    ESTIMATOR_PSD,
-    METER_DRIVE,
-    METER_PHASE,
-    METER_SENSORS,
-    PLATFORM_ACCELEROMETERS,
-    RunNode,
-    RunRequest,
-    RunState,
-    StreamLayout,
-    StreamRates,
-)
+from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
+from bench.nodes.graph import GRAPH, Rate, Stream, StreamRates
 from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
-from bench.transport import keys
 from bench.transport.codec import Block, Gap, decode_block, encode_block
-from bench.transport.node import Node
+from bench.transport.protocol import RunState
 from estimator.welch import CrossSpectrum, WelchParams
 
 log = logging.getLogger(__name__)
@@ -56,7 +43,8 @@ PSD_EVERY_AVERAGES = 20
 """Publish the partial PSDs every this many Welch averages [-] (10 s of data with the default 1 s
 segments at 50 % overlap: a 60 s run publishes ~6 spectra of 8 x 16 385 values, ~1 MB each)."""
 
-INPUTS: tuple[StreamLayout, ...] = (PLATFORM_ACCELEROMETERS, METER_SENSORS, METER_DRIVE, METER_PHASE)
+ACCELEROMETERS, SENSORS, DRIVE, PHASE = "platform/accelerometers", "meter/sensors", "meter/drive", "meter/phase"
+"""The inputs this node aligns (the graph lists them; their roles are this node's code)."""
 
 
 class RunFault(Exception):
@@ -70,35 +58,33 @@ def _ceil_div(a: int, d: int) -> int:
 class EstimatorRun:
     """Alignment buffers, the estimator stage and the PSD publisher of one run."""
 
-    def __init__(self, node: Node, req: RunRequest, rates: StreamRates):
+    def __init__(self, psd_pub, req: RunRequest, rates: StreamRates):
         setup = req.setup
         self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation
         self.next = 0
-        self.pending: dict[str, dict[int, Block]] = {"accelerometers": {}, "sensors": {}, "drive": {}}
+        self.inputs = GRAPH.inputs("estimator", self.drive_on)
+        # Full-rate inputs are held by first sample until every one has its block of a sample range.
+        self.pending: dict[str, dict[int, Block]] = {s.path: {} for s in self.inputs if s.rate is Rate.FULL}
         self.phase_parts: list[np.ndarray] = []
         self.phase_start = 0  # phase index of the first held output
         self.phase_next = 0  # phase index the next phase block must start at
-        self.inputs = [lay for lay in INPUTS if self.drive_on or lay not in (METER_DRIVE, METER_PHASE)]
-        self.received = {lay.path: {"blocks": 0, "samples": 0, "last": False} for lay in self.inputs}
-        nfft = setup.welch.nfft
-        self.psd_pub = node.publisher(ESTIMATOR_PSD.name, ESTIMATOR_PSD.channels, ESTIMATOR_PSD.units,
-                                      nfft / setup.fs_hz, meta={"run_id": req.run_id, "axis": "frequency",
-                                                                "df_hz": setup.fs_hz / nfft})
+        self.received = {s.path: {"blocks": 0, "samples": 0, "last": False} for s in self.inputs}
+        self.psd_pub = psd_pub
         self.next_psd = PSD_EVERY_AVERAGES
         self.result: EstimatorResult | None = None
 
     # -------------------------------------------------------------- input
-    def receive(self, layout: StreamLayout, block: Block) -> None:
+    def receive(self, layout: Stream, block: Block) -> None:
         counts = self.received.get(layout.path)
         if counts is None:
             raise RunFault(f"estimator: a block on {block.key} in a run with the drive off")
         if counts["last"]:
             raise RunFault(f"estimator: {layout.path} sends samples after its end-of-run block")
         last = block.meta.get("last") is True
-        if layout is METER_PHASE:
+        if layout.rate is Rate.DECIMATED:
             if block.first_sample != self.phase_next:
                 raise RunFault(f"estimator: {layout.path} block starts at output {block.first_sample}, "
                                f"expected {self.phase_next}")
@@ -106,7 +92,7 @@ class EstimatorRun:
             self.phase_next = block.end_sample
             end, n_end = block.end_sample, _ceil_div(self.n_total, self.d)
         else:
-            held = self.pending[layout.name]
+            held = self.pending[layout.path]
             if block.first_sample < self.next or block.first_sample in held:
                 raise RunFault(f"estimator: {layout.path} repeats samples from {block.first_sample}")
             held[block.first_sample] = block
@@ -130,31 +116,27 @@ class EstimatorRun:
         self.phase_start = k1
         return self.d * (k0 + np.arange(need, dtype=np.int64)), data[:need]
 
-    def advance(self, run: RunState) -> bool:
+    def advance(self, run: RunRecord) -> bool:
         """Process every complete sample range; returns whether something was processed."""
         progressed = False
         while self.next < self.n_total:
             a = self.next
-            acc, sen = self.pending["accelerometers"].get(a), self.pending["sensors"].get(a)
-            if acc is None or sen is None:
+            held = {path: blocks.get(a) for path, blocks in self.pending.items()}
+            if any(b is None for b in held.values()):
                 break
+            acc, sen, drv = held[ACCELEROMETERS], held[SENSORS], held.get(DRIVE)
             n = acc.n_samples
-            if sen.n_samples != n:
-                raise RunFault(f"estimator: block boundaries differ at sample {a}: {PLATFORM_ACCELEROMETERS.path} "
-                               f"has {n} samples, {METER_SENSORS.path} {sen.n_samples}")
-            drv = phase = None
+            for path, b in held.items():
+                if b.n_samples != n:
+                    raise RunFault(f"estimator: block boundaries differ at sample {a}: {ACCELEROMETERS} "
+                                   f"has {n} samples, {path} {b.n_samples}")
+            phase = None
             if self.drive_on:
-                drv = self.pending["drive"].get(a)
-                if drv is None:
-                    break
-                if drv.n_samples != n:
-                    raise RunFault(f"estimator: block boundaries differ at sample {a}: {METER_DRIVE.path} has "
-                                   f"{drv.n_samples} samples, {PLATFORM_ACCELEROMETERS.path} {n}")
                 phase = self._take_phase(_ceil_div(a, self.d), _ceil_div(a + n, self.d))
                 if phase is None:
                     break
-            for name in self.pending:
-                self.pending[name].pop(a, None)
+            for blocks in self.pending.values():
+                blocks.pop(a, None)
             t0 = time.perf_counter()
             if drv is None:
                 self.stage.process(a, acc.data, sen.data[0], sen.data[1])
@@ -170,10 +152,10 @@ class EstimatorRun:
         diag = np.stack([cs.g[i, i].real for i in range(len(ESTIMATOR_CHANNELS))])
         self.psd_pub.put(diag, meta={"averages": cs.n_averages, **({"last": True} if last else {})})
 
-    def finish(self, run: RunState) -> None:
+    def finish(self, run: RunRecord) -> None:
         leftovers = [name for name, held in self.pending.items() if held]
         if leftovers or self.phase_parts:
-            raise RunFault(f"estimator: samples beyond the run's end on {', '.join(leftovers) or 'meter/phase'}")
+            raise RunFault(f"estimator: samples beyond the run's end on {', '.join(leftovers) or PHASE}")
         t0 = time.perf_counter()
         self.result = self.stage.result()
         run.stage_s += time.perf_counter() - t0
@@ -188,27 +170,28 @@ class EstimatorNode(RunNode):
 
     name = "estimator"
 
-    def __init__(self, node: Node, rates: StreamRates):
+    def __init__(self, node: Bus, rates: StreamRates):
         super().__init__(node, rates)
         self._objects: EstimatorRun | None = None
         self._last_result: tuple[str, EstimatorResult] | None = None
         self._gaps: dict[str, Gap] = {}
         self.subs = {}
-        for lay in INPUTS:
+        for lay in GRAPH.inputs(self.name):
             self.subs[lay.path] = node.subscriber(
                 lay.node, lay.name, expected_channels=list(lay.channels), expected_fs=rates.of(lay),
                 on_block=lambda block, lay=lay: self._on_block(lay, block), on_gap=self._on_gap)
         node.add_command("result", self._cmd_result)
-        self.result_server = ResultServer(node, self._result_bytes)
+        node.add_queryable(RESULT_STREAM, lambda payload: self._result_bytes(payload.get("run_id")))
 
-    def arm(self, req: RunRequest) -> tuple[RunState, dict[str, Any]]:
+    def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
         if self._objects is not None:
             self._objects.close()
-        self._objects = EstimatorRun(self.node, req, self.rates)
-        run = RunState(req, extra={"streams": self._objects.received, "averages": 0})
+        spectrum_meta = {"axis": "frequency", "df_hz": req.setup.fs_hz / req.setup.welch.nfft}
+        self._objects = EstimatorRun(self.publishers(req, {"psd": spectrum_meta})["psd"], req, self.rates)
+        run = RunRecord(req, extra={"streams": self._objects.received, "averages": 0})
         return run, {"inputs": [lay.path for lay in self._objects.inputs]}
 
-    def on_abort(self, run: RunState) -> None:
+    def on_abort(self, run: RunRecord) -> None:
         if self._objects is not None:
             self._objects.close()
             self._objects = None
@@ -218,7 +201,7 @@ class EstimatorNode(RunNode):
         with self.lock:
             self._gaps[gap.key] = gap
 
-    def _on_block(self, layout: StreamLayout, block: Block) -> None:
+    def _on_block(self, layout: Stream, block: Block) -> None:
         with self.lock:
             gap = self._gaps.pop(block.key, None)
             run = self.current(block.meta)
@@ -246,7 +229,7 @@ class EstimatorNode(RunNode):
                 log.exception("run %s failed", run.run_id)
                 self.fail(run, f"estimator: {type(exc).__name__}: {exc}")
             else:
-                if run.state == "running":
+                if run.state is RunState.RUNNING:
                     self.node.set_state(f"running {run.run_id}")
 
     def _result(self, run_id: str | None) -> tuple[str, EstimatorResult]:
@@ -263,7 +246,7 @@ class EstimatorNode(RunNode):
         cs = res.spectrum
         return {"run_id": run_id, "n_averages": cs.n_averages, "channels": list(cs.channels),
                 "n_bins": int(cs.f_hz.size), **{k: getattr(res, k) for k in RESULT_SCALARS},
-                "matrix": f"get {self.result_server.key}"}
+                "matrix": f"get cmfm/{self.node.bench}/{self.name}/{RESULT_STREAM}"}
 
     def _result_bytes(self, run_id: str | None) -> bytes:
         got_id, res = self._result(run_id)
@@ -332,59 +315,6 @@ def decode_result(payload: bytes, welch: WelchParams) -> tuple[str, EstimatorRes
         drive_amplitude_m=num("drive_amplitude_m"))
 
 
-class ResultServer:
-    """The ``estimator/result`` queryable: query payload ``{"run_id": ...}`` (optional), reply the result
-    block of that run, or an error reply (JSON ``{"ok": false, "error": ...}``) naming why there is none."""
-
-    def __init__(self, node: Node, lookup):
-        self.key = keys.stream(node.bench, node.name, RESULT_STREAM)
-        self._lookup = lookup
-        self._q = node.session.declare_queryable(self.key, zenoh.handlers.FifoChannel(4))
-        self._thread = threading.Thread(target=self._drain, args=(self._q.handler,), name="result queryable",
-                                        daemon=True)
-        self._thread.start()
-
-    def _drain(self, handler) -> None:
-        while True:
-            try:
-                query = handler.recv()
-            except zenoh.ZError:
-                return
-            with query:
-                try:
-                    raw = query.payload.to_bytes() if query.payload is not None else b""
-                    req = json.loads(raw) if raw.strip() else {}
-                    if not isinstance(req, dict):
-                        raise ValueError("payload must be a JSON object")
-                    query.reply(self.key, self._lookup(req.get("run_id")))
-                except Exception as exc:  # bad request or no result: an error reply naming it
-                    try:
-                        query.reply_err(json.dumps({"ok": False, "node": "estimator", "error": f"{exc}"}))
-                    except zenoh.ZError:
-                        pass
-
-    def close(self) -> None:
-        if self._q is not None:
-            self._q.undeclare()
-            self._q = None
-            self._thread.join(2.0)
-
-
-def fetch_result(session, bench: str, run_id: str, welch: WelchParams, timeout_s: float) -> EstimatorResult:
-    """Get run ``run_id``'s result from the estimator of ``bench`` (RuntimeError naming why not)."""
-    key = keys.stream(bench, "estimator", RESULT_STREAM)
-    replies = list(session.get(key, payload=json.dumps({"run_id": run_id}), timeout=timeout_s))
-    if not replies:
-        raise RuntimeError(f"no reply on {key} within {timeout_s} s")
-    r = replies[0]
-    if r.ok is None:
-        raise RuntimeError(json.loads(r.err.payload.to_bytes()).get("error", "error reply"))
-    got, result = decode_result(r.ok.payload.to_bytes(), welch)
-    if got != run_id:
-        raise RuntimeError(f"result of run {got!r}, asked for {run_id!r}")
-    return result
-
-
 def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh_config: str | None,
           config: str | None) -> int:
     """Run the estimator node until SIGINT/SIGTERM, ``cmd/shutdown`` or the launcher's exit."""
@@ -393,8 +323,5 @@ def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh
     with open_node("estimator", bench, connect, listen, zenoh_config, config) as (node, rates):
         e = EstimatorNode(node, rates)
         e.ready()
-        try:
-            node.wait()
-        finally:
-            e.result_server.close()  # before the session closes (a declared queryable hangs the exit)
+        node.wait()
     return 0

@@ -1,17 +1,10 @@
 """The meter node (``bench meter``): casing motion in, the as-built meter's signals out.
 
-Subscribes to ``platform/casing`` (6 channels at fs, validated by the subscriber) and, per run, feeds
-each block to the meter built exactly as ``bench.runs.setup.make_meter`` builds it, publishing one block
-per input block on:
-
-* ``meter/sensors``: s1, s2 [m] as measured;
-* ``meter/casing_accelerometers``: a0 at the meter origin as the casing's own accelerometers would
-  measure it: the physical a0 plus white noise at the platform accelerometers' level
-  (``[platform.accelerometer] noise_asd_m_s2_rthz``), seeded from ``[platform.accelerometer] seed`` and
-  the run's seed (an extra stream: the estimator does not use it);
-* ``meter/drive``: drive moment [N m] and drive (PLL) frequency [Hz] (drive on only);
-* ``meter/phase``: Delta-phi [rad] and flow [kg/s] at fs / output_decimation (drive on only; a block
-  whose input yields no output sample publishes nothing here).
+Subscribes to its inputs in the dataflow graph (``platform/casing``: 6 channels at fs, validated by the
+subscriber) and, per run, feeds each block to the meter's step (``bench.runs.setup.make_meter``),
+publishing one block per input block on each of its output streams in the graph (``meter/sensors``,
+``meter/casing_accelerometers``, and with the drive on ``meter/drive`` and ``meter/phase``; a block
+whose input yields no Delta-phi output publishes nothing on ``meter/phase``).
 
 Work is done on the subscriber's own thread, so a slow meter back-pressures the platform. A gap or a
 block out of place on the input ends the run with an error naming the key; the node stays up.
@@ -23,91 +16,46 @@ import logging
 import time
 from typing import Any
 
-import numpy as np
-
-from bench.runs.setup import TubeOnly, make_meter
-from bench.nodes.common import (
-    METER_CASING_ACCELEROMETERS,
-    METER_DRIVE,
-    METER_PHASE,
-    METER_SENSORS,
-    PLATFORM_CASING,
-    RunNode,
-    RunRequest,
-    RunState,
-    StreamRates,
-)
+from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
+from bench.nodes.graph import GRAPH, StreamRates
+from bench.runs.setup import make_meter
 from bench.transport.codec import Block, Gap
-from bench.transport.node import Node
 
 log = logging.getLogger(__name__)
 
-CASING_NOISE_STREAM = 1
-"""Third word of the casing-accelerometer noise seed [accelerometer seed, run seed, this]: keeps the
-stream apart from the leg accelerometers' generator, which is seeded with the accelerometer seed alone."""
-
-
-class CasingAccelerometers:
-    """Physical a0 (6, n) + white noise of one-sided ASD ``asd`` [m/s^2/sqrt(Hz)] (the same ASD is used for
-    the rotational channels, in rad/s^2/sqrt(Hz)), drawn sample-major so any block split gives the same
-    stream."""
-
-    def __init__(self, asd: float, fs_hz: float, seed: list[int]):
-        self.rms = float(asd) * np.sqrt(fs_hz / 2)
-        self._rng = np.random.default_rng(seed)
-
-    def process(self, a0: np.ndarray) -> np.ndarray:
-        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
-
-
-class MeterRun:
-    """The objects and publishers of one run."""
-
-    def __init__(self, node: Node, req: RunRequest, rates: StreamRates):
-        setup, spec = req.setup, req.spec
-        self.meter = make_meter(setup, spec)
-        acc = setup.platform.accelerometer
-        self.casing_acc = CasingAccelerometers(acc.noise_asd_m_s2_rthz, setup.fs_hz,
-                                               [acc.seed, spec.seed, CASING_NOISE_STREAM])
-        self.decimation = rates.output_decimation
-        meta = {"run_id": req.run_id}
-        pubs = [METER_SENSORS, METER_CASING_ACCELEROMETERS]
-        if not isinstance(self.meter, TubeOnly):
-            pubs += [METER_DRIVE, METER_PHASE]
-        self.pubs = {lay.name: node.publisher(lay.name, lay.channels, lay.units, rates.of(lay), meta=meta)
-                     for lay in pubs}
-
-    def close(self) -> None:
-        for p in self.pubs.values():
-            p.close()
-
 
 class MeterNode(RunNode):
-    """The meter's run protocol; blocks arrive on the ``platform/casing`` subscriber's thread."""
+    """The meter's run protocol; blocks arrive on the input subscriber's thread."""
 
     name = "meter"
 
-    def __init__(self, node: Node, rates: StreamRates):
+    def __init__(self, node: Bus, rates: StreamRates):
         super().__init__(node, rates)
-        self._objects: MeterRun | None = None
+        self._step = None
+        self._pubs: dict[str, Any] = {}
         self._gap: Gap | None = None
-        self.sub = node.subscriber(PLATFORM_CASING.node, PLATFORM_CASING.name,
-                                   expected_channels=list(PLATFORM_CASING.channels),
-                                   expected_fs=rates.of(PLATFORM_CASING), on_block=self._on_block,
-                                   on_gap=self._on_gap)
+        (source,) = GRAPH.inputs(self.name)
+        self.source = source
+        self.sub = node.subscriber(source.node, source.name, expected_channels=list(source.channels),
+                                   expected_fs=rates.of(source), on_block=self._on_block, on_gap=self._on_gap)
 
-    def arm(self, req: RunRequest) -> tuple[RunState, dict[str, Any]]:
-        if self._objects is not None:
-            self._objects.close()
-        self._objects = MeterRun(self.node, req, self.rates)
-        run = RunState(req, extra={"blocks": 0, "drive_on": req.spec.drive_on,
-                                   "published": {name: 0 for name in self._objects.pubs}})
-        return run, {"drive_on": req.spec.drive_on, "streams": sorted(self._objects.pubs)}
+    def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
+        self._close()
+        self._step = make_meter(req.setup, req.spec)
+        self._pubs = self.publishers(req)
+        run = RunRecord(req, extra={"blocks": 0, "drive_on": req.spec.drive_on,
+                                    "published": {name: 0 for name in self._pubs},
+                                    "streams": {self.source.path: {"blocks": 0, "samples": 0, "last": False}}})
+        return run, {"drive_on": req.spec.drive_on, "streams": sorted(self._pubs)}
 
-    def on_abort(self, run: RunState) -> None:
-        if self._objects is not None:
-            self._objects.close()
-            self._objects = None
+    def _close(self) -> None:
+        for p in self._pubs.values():
+            p.close()
+        self._pubs = {}
+        self._step = None
+
+    def on_abort(self, run: RunRecord) -> None:
+        self._close()
 
     def _on_gap(self, gap: Gap) -> None:
         # Called just before the block after the gap, on the same thread: that block tells the run.
@@ -119,7 +67,6 @@ class MeterNode(RunNode):
             run = self.current(block.meta)
             if run is None:
                 return
-            objs = self._objects
             n_total = run.request.n_total
             if gap is not None:
                 self.fail(run, f"meter: {gap}")
@@ -135,31 +82,25 @@ class MeterNode(RunNode):
             run.begin()
             self.node.set_state(f"running {run.run_id}")
             t0 = time.perf_counter()
-            a0 = block.data
-            if isinstance(objs.meter, TubeOnly):
-                sensors, m = objs.meter.process(a0), None
-            else:
-                m = objs.meter.process(a0)
-                sensors = np.vstack([m.s1, m.s2])
-            measured = objs.casing_acc.process(a0)
+            outputs, phase_index = self._step.process(block.data)
             run.stage_s += time.perf_counter() - t0
             flag = {"last": True} if last else None
-            pubs = objs.pubs
-            pubs["sensors"].put(sensors, meta=flag)
-            pubs["casing_accelerometers"].put(measured, meta=flag)
-            if m is not None:
-                pubs["drive"].put(np.vstack([m.drive_moment, m.drive_frequency_hz]), meta=flag)
-                if m.output_index.size:
-                    phase = pubs["phase"]
-                    if m.output_index[0] != objs.decimation * phase.next_sample:
-                        self.fail(run, f"meter: Delta-phi output at sample {m.output_index[0]} is not "
-                                       f"output {phase.next_sample} x {objs.decimation}")
-                        return
-                    phase.put(np.vstack([m.delta_phi, m.flow]), meta=flag)
-            for name, p in pubs.items():
-                run.extra["published"][name] = p.samples
+            phase = self._pubs.get("phase")
+            if phase is not None and phase_index.size and phase_index[0] != self.rates.output_decimation * phase.next_sample:
+                self.fail(run, f"meter: Delta-phi output at sample {phase_index[0]} is not output "
+                               f"{phase.next_sample} x {self.rates.output_decimation}")
+                return
+            for name, pub in self._pubs.items():
+                data = outputs[name]
+                if data.shape[1]:
+                    pub.put(data, meta=flag)
+                run.extra["published"][name] = pub.samples
             run.samples = block.end_sample
             run.extra["blocks"] += 1
+            got = run.extra["streams"][self.source.path]
+            got["blocks"] += 1
+            got["samples"] += block.n_samples
+            got["last"] = last
             if last:
                 if self.node.flush():
                     self.complete(run)

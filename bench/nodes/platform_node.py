@@ -1,7 +1,8 @@
 """The platform node (``bench platform``): excitation -> Stewart platform -> accelerometers, streamed.
 
-Per run (``cmd/start_run``, see :mod:`bench.nodes.common`) it builds the platform stage exactly as
-``bench.runs.setup.make_platform_stage`` does and, on its main thread, publishes block by block:
+Per run (``cmd/start_run``, see :mod:`bench.nodes.common`) it builds the platform stage
+(``bench.runs.setup.make_platform_stage``) and, on its main thread, publishes block by block its output
+streams in the dataflow graph:
 
 * ``platform/casing``: a0 at the meter origin, physical [m/s^2, rad/s^2] (the meter's input);
 * ``platform/accelerometers``: the six leg accelerometers as the DAQ reads them [m/s^2].
@@ -19,18 +20,12 @@ import logging
 import queue
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
+from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
+from bench.nodes.graph import StreamRates
 from bench.runs.setup import make_platform_stage
-from bench.nodes.common import (
-    PLATFORM_ACCELEROMETERS,
-    PLATFORM_CASING,
-    RunNode,
-    RunRequest,
-    RunState,
-    StreamRates,
-)
-from bench.transport.node import Node
 
 log = logging.getLogger(__name__)
 
@@ -43,20 +38,22 @@ class PlatformNode(RunNode):
 
     name = "platform"
 
-    def __init__(self, node: Node, rates: StreamRates, realtime: bool = False):
+    def __init__(self, node: Bus, rates: StreamRates, realtime: bool = False):
         super().__init__(node, rates)
         self.realtime = realtime
-        self._queue: queue.Queue[tuple[RunState, Any]] = queue.Queue()
+        self._queue: queue.Queue[tuple[RunRecord, Any]] = queue.Queue()
         self._abort_event = threading.Event()
+        self.on_progress: Callable[[int], None] | None = None
+        """Called with the number of samples after each published block (the in-process progress bar)."""
 
-    def arm(self, req: RunRequest) -> tuple[RunState, dict[str, Any]]:
+    def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
         stage, crest = make_platform_stage(req.setup, req.spec)
-        run = RunState(req, extra={"blocks": 0, "longest_put_s": 0.0, "realtime": self.realtime,
+        run = RunRecord(req, extra={"blocks": 0, "longest_put_s": 0.0, "realtime": self.realtime, "published": {},
                                    "crest_factor": None if crest is None else [float(c) for c in crest]})
         self._queue.put((run, stage))
         return run, {"crest_factor": run.extra["crest_factor"]}
 
-    def on_abort(self, run: RunState) -> None:
+    def on_abort(self, run: RunRecord) -> None:
         self._abort_event.set()
 
     def loop(self) -> None:
@@ -66,25 +63,34 @@ class PlatformNode(RunNode):
                 run, stage = self._queue.get(timeout=IDLE_POLL_S)
             except queue.Empty:
                 continue
-            if not run.active:  # superseded before it began
-                continue
-            self._abort_event.clear()
-            if not run.active:
-                continue
-            try:
-                self._stream(run, stage)
-            except Exception as exc:  # a library error: report it, stay up for the next run
-                log.exception("run %s failed", run.run_id)
-                self.fail(run, f"platform: {type(exc).__name__}: {exc}")
+            self._serve(run, stage)
 
-    def _stream(self, run: RunState, stage) -> None:
+    def serve_pending(self) -> None:
+        """Stream every run armed so far, on this thread (the in-process bench's source loop)."""
+        while True:
+            try:
+                run, stage = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._serve(run, stage)
+
+    def _serve(self, run: RunRecord, stage) -> None:
+        if not run.active:  # superseded before it began
+            return
+        self._abort_event.clear()
+        if not run.active:
+            return
+        try:
+            self._stream(run, stage)
+        except Exception as exc:  # a library error: report it, stay up for the next run
+            log.exception("run %s failed", run.run_id)
+            self.fail(run, f"platform: {type(exc).__name__}: {exc}")
+
+    def _stream(self, run: RunRecord, stage) -> None:
         req = run.request
         fs, n_total, block = req.setup.fs_hz, req.n_total, req.setup.block_size
-        meta = {"run_id": run.run_id}
-        casing = self.node.publisher(PLATFORM_CASING.name, PLATFORM_CASING.channels, PLATFORM_CASING.units, fs,
-                                     meta=meta)
-        acc = self.node.publisher(PLATFORM_ACCELEROMETERS.name, PLATFORM_ACCELEROMETERS.channels,
-                                  PLATFORM_ACCELEROMETERS.units, fs, meta=meta)
+        pubs = self.publishers(req)
+        casing, acc = pubs["casing"], pubs["accelerometers"]
         try:
             with self.lock:
                 run.begin()
@@ -110,6 +116,9 @@ class PlatformNode(RunNode):
                 done += n
                 run.samples = done
                 run.extra["blocks"] += 1
+                run.extra["published"] = {name: p.samples for name, p in pubs.items()}
+                if self.on_progress is not None:
+                    self.on_progress(n)
             # The router has every block once the flush returns; only then is the run done here.
             if self.node.flush():
                 self.complete(run)

@@ -1,11 +1,11 @@
-"""``bench up --rerun``: show the bench's streams in Rerun while the nodes run.
+"""Show the bench's streams in Rerun while the nodes run (``bench up --rerun``, every ``bench reproduce``).
 
-A client of the bench (in the ``bench up`` process) subscribes to the nodes' streams and logs them
-through :class:`bench.recording.view.RerunRecorder` (decimated for display, the saved layout): leg
-accelerometers, casing motion, sensors, drive, Delta-phi and flow over time, and the estimator's partial
-PSDs. Runs follow each other on the time line: a new ``run_id`` starts at the next whole second after
-the previous run's last sample. Like ``bench tap``, it is one more consumer of the streams: its work per
-block is small (decimation), so it does not hold the bench back.
+A client of the bench subscribes to the streams that the dataflow graph gives a Rerun entity, and logs
+them through :class:`bench.recording.view.RerunRecorder` (decimated for display, the saved layout). It
+subscribes through the executor's bus, so the in-process run and the run through the node processes
+record the same streams. Runs follow each other on the time line: a new ``run_id`` starts at the next
+whole second after the previous run's last sample. Like ``bench tap``, it is one more consumer of the
+streams: its work per block is small (decimation), so it does not hold the bench back.
 """
 
 from __future__ import annotations
@@ -14,40 +14,21 @@ import logging
 import math
 import threading
 import uuid
-from collections.abc import Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bench.recording import blueprint as bp
-from bench.nodes.common import (
-    ESTIMATOR_PSD,
-    METER_DRIVE,
-    METER_PHASE,
-    METER_SENSORS,
-    PLATFORM_ACCELEROMETERS,
-    PLATFORM_CASING,
-    StreamLayout,
-    StreamRates,
-)
-from bench.recording.view import RerunRecorder, rerun_params
-from bench.transport import keys
+from bench.nodes.graph import GRAPH, Rate, Stream, StreamRates
+from bench.recording.view import RerunParams, RerunRecorder
 from bench.transport.codec import Block
-from bench.transport.streams import StreamSubscriber
 
 log = logging.getLogger(__name__)
 
-#: Time-series streams and the entities (with the channel rows) they are shown on.
-TIME_ENTITIES: dict[str, tuple[tuple[str, slice], ...]] = {
-    PLATFORM_ACCELEROMETERS.path: ((bp.LEG_ACCELEROMETERS, slice(0, 6)),),
-    PLATFORM_CASING.path: ((bp.CASING_LINEAR, slice(0, 3)), (bp.CASING_ANGULAR, slice(3, 6))),
-    METER_SENSORS.path: ((bp.SENSORS, slice(0, 2)),),
-    METER_DRIVE.path: ((bp.DRIVE, slice(0, 2)),),
-    METER_PHASE.path: ((bp.PHASE, slice(0, 1)), (bp.FLOW, slice(1, 2))),
-}
-LAYOUTS: tuple[StreamLayout, ...] = (PLATFORM_ACCELEROMETERS, PLATFORM_CASING, METER_SENSORS, METER_DRIVE,
-                                     METER_PHASE, ESTIMATOR_PSD)
+Subscribe = Callable[..., Any]
+"""``subscribe(node, stream, expected_channels=..., expected_fs=..., on_block=...)`` -> a subscriber
+with ``close()`` (``NodeExecutor.subscriber``, ``InProcessExecutor.subscriber``)."""
 
 
 class RerunBridge:
@@ -55,38 +36,41 @@ class RerunBridge:
 
     Parameters
     ----------
-    session
-        An open zenoh session of the bench.
+    subscribe : callable
+        Opens one subscription on the bench (:data:`Subscribe`).
     bench : str
-        Bench name.
-    cfg : mapping
-        The bench config (``[rerun]`` and the stream rates).
+        Bench name (names the recording).
+    rates : StreamRates
+        The bench's stream rates (every block is checked against them).
+    params : RerunParams
+        The ``[rerun]`` section.
     rrd_path : path, optional
         Also (or, with ``live=False``, only) record to this file.
     live : bool
         Stream to a live viewer (``[rerun] live_mode``).
     """
 
-    def __init__(self, session, bench: str, cfg: Mapping[str, Any], rrd_path: str | Path | None = None,
-                 live: bool = True):
-        self.session = session
+    def __init__(self, subscribe: Subscribe, bench: str, rates: StreamRates, params: RerunParams,
+                 rrd_path: str | Path | None = None, live: bool = True):
+        self._subscribe = subscribe
         self.bench = bench
-        self.rates = StreamRates.from_config(cfg)
-        self.recorder = RerunRecorder("cmfm-bench", f"up-{bench}-{uuid.uuid4().hex[:8]}",
-                                      None if rrd_path is None else Path(rrd_path), live, None, rerun_params(cfg))
+        self.rates = rates
+        self.recorder = RerunRecorder("cmfm-bench", f"{bench}-{uuid.uuid4().hex[:8]}",
+                                      None if rrd_path is None else Path(rrd_path), live, None, params,
+                                      quiet=not live)
         self._lock = threading.Lock()
         self._offsets: dict[str, float] = {}
         self._t_max = 0.0
-        self._subs: list[StreamSubscriber] = []
+        self._subs: list[Any] = []
         self.blocks = 0
 
     def __enter__(self) -> RerunBridge:
         self.recorder.open()
-        for lay in LAYOUTS:
-            fs = None if lay is ESTIMATOR_PSD else self.rates.of(lay)
-            self._subs.append(StreamSubscriber(
-                self.session, keys.stream(self.bench, lay.node, lay.name), expected_channels=list(lay.channels),
-                expected_fs=fs, on_block=lambda block, lay=lay: self._on_block(lay, block)))
+        for s in GRAPH.streams:
+            if s.rerun:
+                self._subs.append(self._subscribe(s.node, s.name, expected_channels=list(s.channels),
+                                                  expected_fs=self.rates.of(s),
+                                                  on_block=lambda block, s=s: self._on_block(s, block)))
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -101,21 +85,19 @@ class RerunBridge:
             self.recorder.log_text(f"run {run_id}", t_s=self._offsets[run_id])
         return self._offsets[run_id]
 
-    def _on_block(self, layout: StreamLayout, block: Block) -> None:
+    def _on_block(self, stream: Stream, block: Block) -> None:
         with self._lock:
             try:
                 offset = self._offset(str(block.meta.get("run_id", "")))
-                if layout is ESTIMATOR_PSD:
+                if stream.rate is Rate.SPECTRUM:
                     f = np.arange(block.n_samples) * float(block.meta["df_hz"])
-                    self.recorder.log_spectrum("psd/casing", f, block.data[:6], kind="psd",
-                                               channel_names=ESTIMATOR_PSD.channels[:6])
-                    self.recorder.log_spectrum("psd/act_cor", f, block.data[6:], kind="psd",
-                                               channel_names=ESTIMATOR_PSD.channels[6:])
+                    for entity, a, b in stream.rerun:
+                        self.recorder.log_spectrum(entity, f, block.data[a:b], kind="psd",
+                                                   channel_names=stream.channels[a:b])
                 else:
                     t0 = offset + block.first_sample / block.fs_hz
-                    for entity, rows in TIME_ENTITIES[layout.path]:
-                        self.recorder.log_time_block(entity, t0, block.fs_hz, block.data[rows],
-                                                     block.channels[rows])
+                    for entity, a, b in stream.rerun:
+                        self.recorder.log_time_block(entity, t0, block.fs_hz, block.data[a:b], block.channels[a:b])
                     self._t_max = max(self._t_max, offset + block.end_sample / block.fs_hz)
                 self.blocks += 1
             except Exception:  # a display problem must not stop the stream

@@ -6,7 +6,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from bench.config import build, load_config
-from bench.nodes.common import StreamRates, configure_logging
+from bench.nodes.common import configure_logging, stream_rates
+from bench.nodes.graph import StreamRates
 from bench.transport.node import Node
 from bench.transport.session import TransportParams
 
@@ -19,7 +20,7 @@ def open_node(name: str, bench: str, connect: list[str] | None, listen: list[str
     configure_logging(name)
     cfg = load_config(config)
     params = build(TransportParams, cfg["transport"], "transport")
-    rates = StreamRates.from_config(cfg)
+    rates = stream_rates(cfg)
     with Node(bench, name, params, connect=connect or None, listen=listen or None,
               config_file=zenoh_config) as node:
         yield node, rates

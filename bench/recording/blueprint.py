@@ -49,10 +49,16 @@ ACT_COR = "signals/meter/act_cor"
 DRIVE = "signals/meter/drive"
 PHASE = "signals/meter/phase"
 FLOW = "signals/meter/flow"
+CASING_MEASURED_LINEAR = "signals/meter/casing_accelerometers/linear"
+CASING_MEASURED_ANGULAR = "signals/meter/casing_accelerometers/angular"
 STATS = "stats"
 SPECTRA = "spectra"
 #: Full-rate copies of the streams (``[rerun] record_raw``) live under this prefix, in their own file.
 RAW = "raw"
+
+#: Spectrum entities of the estimator's partial PSDs (under :data:`SPECTRA`).
+PSD_CASING = "psd/casing"
+PSD_ACT_COR = "psd/act_cor"
 
 #: Spectrum entities (under :data:`SPECTRA`) given a view by default: the PSDs of Fig. 9/10 and the
 #: dominant transmissibilities of Fig. 8 (T_{y_cor,a_y}, T_{y_cor,alpha_Rx}, T_{y_act,alpha_Rz}).
@@ -116,6 +122,8 @@ def build_blueprint(
         _series(DRIVE, "Drive moment [N m]", time_window_s),
         _series(PHASE, "Δφ [rad]", time_window_s),
         _series(FLOW, "Mass flow [kg/s]", time_window_s),
+        _series(CASING_MEASURED_LINEAR, "Casing accelerometers a_x, a_y, a_z [m/s²]", time_window_s),
+        _series(CASING_MEASURED_ANGULAR, "Casing accelerometers α_Rx, α_Ry, α_Rz [rad/s²]", time_window_s),
         rrb.TimeSeriesView(origin=f"/{STATS}", name="Estimator"),
         grid_columns=2,
         name="Meter",

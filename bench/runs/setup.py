@@ -14,9 +14,9 @@ estimator measured from the signals.
 
 from __future__ import annotations
 
+import enum
 import math
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +30,7 @@ from bench.runs.excitation_plans import (
     random_force_levels,
 )
 from bench.runs.models import nominal_model
-from bench.runs.stages import EstimatorResult, EstimatorStage, MeterStage, PlatformStage
+from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
 from estimator.welch import WelchParams
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
 from meter.coriolis_modes import sensitivity_harmonic
@@ -40,12 +40,27 @@ from meter.instrument import MeterInstrument
 from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
 from meter.simulation import ModalSimulator
-from stewart.accelerometers import AccelerometerArray
+from stewart.accelerometers import AccelerometerArray, CasingAccelerometers
 from stewart.backends import make_platform
 from stewart.excitation import ExcitationParams
 from stewart.params import CARTESIAN_AXES, PlatformParams
 
-RUN_KINDS = ("single", "broadband", "table2")
+class RunKind(enum.StrEnum):
+    """What a run is for in the campaign."""
+
+    SINGLE = "single"
+    """Random force in one platform direction, drive off (Fig. 8)."""
+    BROADBAND = "broadband"
+    """All six directions, drive off (Fig. 9, Table 1)."""
+    TABLE2 = "table2"
+    """A disturbance level of Table 2, drive on (Delta-phi measured)."""
+
+
+class Excitation(enum.StrEnum):
+    """The platform's force signal."""
+
+    RANDOM = "random"
+    MULTISINE = "multisine"
 
 
 @dataclass(frozen=True)
@@ -56,12 +71,12 @@ class RunSpec:
     ----------
     name : str
         ``single_y``, ``broadband``, ``table2_1`` ...
-    kind : str
-        One of :data:`RUN_KINDS`.
+    kind : RunKind
+        What the run is for (a string of its value is accepted).
     drive_on : bool
         Whether the meter's drive (and so Delta-phi) runs.
-    excitation : str
-        ``"random"`` or ``"multisine"``.
+    excitation : Excitation
+        The force signal (a string of its value is accepted).
     force_rms : (6,) array or None
         Random force RMS per direction [N, N m] (random runs).
     casing_rms : (6,) array or None
@@ -74,13 +89,37 @@ class RunSpec:
     """
 
     name: str
-    kind: str
+    kind: RunKind
     drive_on: bool
-    excitation: str
+    excitation: Excitation
     force_rms: np.ndarray | None
     casing_rms: np.ndarray | None
     seed: int
     experiment: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"spec.name must be a non-empty string, got {self.name!r}")
+        for name, cls in (("kind", RunKind), ("excitation", Excitation)):
+            try:
+                object.__setattr__(self, name, cls(getattr(self, name)))
+            except ValueError:
+                raise ValueError(f"spec.{name} must be one of {', '.join(m.value for m in cls)}, "
+                                 f"got {getattr(self, name)!r}") from None
+        for name in ("force_rms", "casing_rms"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ValueError(f"spec.{name} must be null or 6 finite non-negative numbers, got {value!r}")
+            object.__setattr__(self, name, arr)
+        if self.excitation is Excitation.RANDOM and self.force_rms is None:
+            raise ValueError("spec.force_rms is needed for a random excitation")
+        if self.excitation is Excitation.MULTISINE and self.casing_rms is None:
+            raise ValueError("spec.casing_rms is needed for a multi-sine excitation")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+            raise ValueError(f"spec.seed must be an integer >= 0, got {self.seed!r}")
 
 
 @dataclass
@@ -228,66 +267,18 @@ def make_platform_stage(setup: LabSetup, spec: RunSpec) -> tuple[PlatformStage, 
     return stage, crest
 
 
-class TubeOnly:
-    """The meter with its drive off: tube response to the casing plus sensor noise (no Delta-phi)."""
-
-    def __init__(self, setup: LabSetup) -> None:
-        self._sim = ModalSimulator(setup.as_built, setup.fs_hz, setup.flow_kg_s)
-        self._noise = SensorNoise(setup.sensors, setup.fs_hz)
-
-    def process(self, a0: np.ndarray):
-        u = np.zeros((7, a0.shape[1]))
-        u[1:] = a0
-        return self._noise.process(self._sim.process(u))
+CASING_NOISE_STREAM = 1
+"""Third word of the casing-accelerometer noise seed [accelerometer seed, run seed, this]: keeps the
+stream apart from the leg accelerometers' generator, which is seeded with the accelerometer seed alone."""
 
 
-def make_meter(setup: LabSetup, spec: RunSpec):
+def make_meter(setup: LabSetup, spec: RunSpec) -> MeterStep:
+    """The meter's step for a run: drive on (instrument) or off (tube and sensors only)."""
+    acc = setup.platform.accelerometer
+    casing = CasingAccelerometers(acc.noise_asd_m_s2_rthz, setup.fs_hz, [acc.seed, spec.seed, CASING_NOISE_STREAM])
     if not spec.drive_on:
-        return TubeOnly(setup)
-    return MeterStage(MeterInstrument(setup.as_built, setup.drive, setup.lowpass, setup.demodulator, setup.sensors,
-                                      setup.fs_hz, setup.sensitivity_rad_s_per_kg, setup.flow_kg_s))
-
-
-def run_in_process(setup: LabSetup, spec: RunSpec, progress: Callable[[int], None] | None = None,
-                   observer: Callable[..., None] | None = None) -> RunResult:
-    """Run one experiment through the three stages in this process, block by block.
-
-    ``observer(platform_output, s1, s2, delta_phi_index, delta_phi)`` sees every block (e.g. to record
-    it); it does not change the results.
-    """
-    platform, crest = make_platform_stage(setup, spec)
-    meter = make_meter(setup, spec)
-    est = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples)
-    n_total = int(round(setup.duration_s * setup.fs_hz))
-    times = StageTimes()
-    done = 0
-    while done < n_total:
-        n = min(setup.block_size, n_total - done)
-        t0 = time.perf_counter()
-        p = platform.process(n)
-        t1 = time.perf_counter()
-        if isinstance(meter, TubeOnly):
-            s = meter.process(p.casing_acceleration)
-            t2 = time.perf_counter()
-            est.process(p.first_sample, p.leg_acceleration_measured, s[0], s[1])
-        else:
-            m = meter.process(p.casing_acceleration)
-            t2 = time.perf_counter()
-            est.process(p.first_sample, p.leg_acceleration_measured, m.s1, m.s2, m.output_index, m.delta_phi,
-                        m.drive_frequency_hz)
-        t3 = time.perf_counter()
-        if observer is not None:
-            if isinstance(meter, TubeOnly):
-                observer(p, s[0], s[1], None, None)
-            else:
-                observer(p, m.s1, m.s2, m.output_index, m.delta_phi)
-        times.excitation_platform += t1 - t0
-        times.meter += t2 - t1
-        times.estimator += t3 - t2
-        done += n
-        if progress is not None:
-            progress(n)
-    t0 = time.perf_counter()
-    result = est.result()
-    times.estimator += time.perf_counter() - t0
-    return RunResult(spec, result, setup.duration_s, n_total, crest, times)
+        return DriveOffMeter(ModalSimulator(setup.as_built, setup.fs_hz, setup.flow_kg_s),
+                             SensorNoise(setup.sensors, setup.fs_hz), casing)
+    return DriveOnMeter(MeterInstrument(setup.as_built, setup.drive, setup.lowpass, setup.demodulator,
+                                        setup.sensors, setup.fs_hz, setup.sensitivity_rad_s_per_kg,
+                                        setup.flow_kg_s), casing)

@@ -6,7 +6,8 @@ block size, so both give the same numbers.
 
 * :class:`PlatformStage`: excitation -> Stewart platform -> six leg accelerometers (the DAQ's view) and
   the casing motion a0 at the meter origin (the physics the meter feels).
-* :class:`MeterStage`: a0 -> the as-built meter (tube, drive loop, sensors, phase demodulator).
+* :class:`DriveOnMeter`, :class:`DriveOffMeter` (a :class:`MeterStep`): a0 -> the as-built meter (tube,
+  drive loop, sensors, phase demodulator) and the casing's accelerometers, by output stream.
 * :class:`EstimatorStage`: leg accelerometers + meter sensors + Delta-phi -> Welch cross-spectra of the
   measured casing accelerations (Eq. 30) and [y_act, y_cor], and the RMS of Delta-phi, from the
   ``discard`` sample on.
@@ -20,7 +21,9 @@ from typing import Protocol
 import numpy as np
 
 from estimator.welch import CrossSpectrum, WelchEstimator, WelchParams
-from meter.instrument import InstrumentBlock, MeterInstrument
+from meter.as_built import SensorNoise
+from meter.instrument import MeterInstrument
+from meter.simulation import ModalSimulator
 from meter.modal import CASING_AXES
 from stewart.accelerometers import AccelerometerArray, CasingReconstructor
 from stewart.params import PlatformParams
@@ -82,14 +85,45 @@ class PlatformStage:
         return out
 
 
-class MeterStage:
-    """The as-built meter: casing accelerations in, sensor signals and Delta-phi out."""
+class MeterStep(Protocol):
+    """The meter's step: one block of casing accelerations a0 (6, n) [m/s^2, rad/s^2] in, the arrays of
+    its output streams out, by stream name (:data:`bench.nodes.graph.GRAPH`)."""
 
-    def __init__(self, instrument: MeterInstrument) -> None:
+    def process(self, casing_acceleration: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+        """Outputs by stream name, and the input-sample index of each Delta-phi output (None: no drive)."""
+        ...
+
+
+class DriveOffMeter:
+    """The meter with its drive off: tube response to the casing plus sensor noise (no Delta-phi), and
+    the casing's own accelerometers."""
+
+    def __init__(self, tube: ModalSimulator, noise: SensorNoise, casing_accelerometers) -> None:
+        self._tube = tube
+        self._noise = noise
+        self._casing = casing_accelerometers
+
+    def process(self, casing_acceleration: np.ndarray) -> tuple[dict[str, np.ndarray], None]:
+        a0 = casing_acceleration
+        u = np.zeros((7, a0.shape[1]))
+        u[1:] = a0
+        return {"sensors": self._noise.process(self._tube.process(u)),
+                "casing_accelerometers": self._casing.process(a0)}, None
+
+
+class DriveOnMeter:
+    """The as-built meter with its drive loop and phase demodulator, and the casing's accelerometers."""
+
+    def __init__(self, instrument: MeterInstrument, casing_accelerometers) -> None:
         self.instrument = instrument
+        self._casing = casing_accelerometers
 
-    def process(self, casing_acceleration: np.ndarray) -> InstrumentBlock:
-        return self.instrument.process(casing_acceleration)
+    def process(self, casing_acceleration: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        m = self.instrument.process(casing_acceleration)
+        return {"sensors": np.vstack([m.s1, m.s2]),
+                "casing_accelerometers": self._casing.process(casing_acceleration),
+                "drive": np.vstack([m.drive_moment, m.drive_frequency_hz]),
+                "phase": np.vstack([m.delta_phi, m.flow])}, m.output_index
 
 
 @dataclass(frozen=True)

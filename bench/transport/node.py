@@ -39,6 +39,16 @@ from typing import Any
 import zenoh
 
 from bench.transport import keys
+from bench.transport.protocol import (
+    CommandError,
+    QueryServer,
+    Served,
+    decode_zenoh_reply,
+    decode_zenoh_status,
+    encode_reply,
+    json_default,
+    parse_payload,
+)
 from bench.transport.session import TransportParams, open_session
 from bench.transport.streams import StreamPublisher, StreamSubscriber
 
@@ -60,10 +70,7 @@ RESEND_S = 1.0
 """Interval between repeated shutdown commands to a node that is still alive [s]."""
 
 CommandHandler = Callable[[dict[str, Any]], Any]
-
-
-class CommandError(RuntimeError):
-    """A command or status query that failed: no reply, an error reply, or an invalid reply."""
+BytesHandler = Callable[[dict[str, Any]], bytes]
 
 
 class LivelinessWatcher:
@@ -118,47 +125,6 @@ class LivelinessWatcher:
             self._thread.join(2.0)
 
 
-class _QueryServer:
-    """Serve one queryable on its own thread; ``serve(query) -> (ok, reply_key, body)``."""
-
-    def __init__(self, session: zenoh.Session, key_expr: str,
-                 serve: Callable[[zenoh.Query], tuple[bool, str, dict[str, Any]]], capacity: int = 16):
-        self._serve = serve
-        self._queryable = session.declare_queryable(key_expr, zenoh.handlers.FifoChannel(capacity))
-        self._thread = threading.Thread(target=self._drain, args=(self._queryable.handler,),
-                                        name=f"queryable {key_expr}", daemon=True)
-        self._thread.start()
-
-    def _drain(self, handler: Any) -> None:
-        while True:
-            try:
-                query = handler.recv()
-            except zenoh.ZError:
-                return
-            # `with` drops the query after the reply: the querier's get() ends only then.
-            with query:
-                try:
-                    ok, key, body = self._serve(query)
-                    payload = json.dumps(body, default=_json_default)
-                except Exception as exc:  # a bug in a handler must not kill the server thread
-                    log.exception("serving %s failed", query.key_expr)
-                    ok, key, payload = False, "", json.dumps({"ok": False, "error": f"internal error: {exc!r}"})
-                try:
-                    if ok:
-                        query.reply(key, payload)
-                    else:
-                        query.reply_err(payload)
-                except zenoh.ZError as exc:
-                    log.warning("cannot reply to %s: %s", query.key_expr, exc)
-
-    def close(self) -> None:
-        if self._queryable is not None:
-            self._queryable.undeclare()
-            self._queryable = None
-            if threading.current_thread() is not self._thread:
-                self._thread.join(2.0)
-
-
 def _process_exists(pid: int | None) -> bool:
     if pid is None or pid <= 0:  # never signal process groups (kill(0 or -n, 0))
         return False
@@ -173,30 +139,6 @@ def _process_exists(pid: int | None) -> bool:
             return f.read().rsplit(")", 1)[-1].split()[0] != "Z"
     except OSError:
         return True
-
-
-def _json_default(obj: Any) -> Any:
-    """JSON for numpy scalars/arrays and tuples/sets in status and command results."""
-    if hasattr(obj, "tolist"):
-        return obj.tolist()
-    if isinstance(obj, set | frozenset):
-        return sorted(obj)
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
-def _parse_payload(query: zenoh.Query) -> dict[str, Any]:
-    if query.payload is None:
-        return {}
-    raw = query.payload.to_bytes()
-    if not raw.strip():
-        return {}
-    try:
-        value = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"payload is not JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"payload must be a JSON object, got {type(value).__name__}")
-    return value
 
 
 class Node:
@@ -254,6 +196,7 @@ class Node:
         self.stop_reason = ""
         self.state = "starting"
         self._commands: dict[str, CommandHandler] = {SHUTDOWN: self._cmd_shutdown}
+        self._queryables: dict[str, BytesHandler] = {}
         self._publishers: list[StreamPublisher] = []
         self._subscribers: list[StreamSubscriber] = []
         self._stack: ExitStack | None = None
@@ -290,10 +233,12 @@ class Node:
         try:
             self._session = stack.enter_context(open_session(self.params, self.bench, **self._session_args))
             stack.callback(self._close_streams)
-            status = _QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status)
+            status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status)
             stack.callback(status.close)
-            cmds = _QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command)
+            cmds = QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command)
             stack.callback(cmds.close)
+            for stream, handler in self._queryables.items():
+                self._serve_queryable(stack, stream, handler)
             self._watcher = LivelinessWatcher(self._session, keys.all_alive(self.bench), self._peer_changed)
             stack.callback(self._watcher.close)
             self._install_signals(stack)
@@ -432,23 +377,44 @@ class Node:
             body.update(self.status_fn())
         return body
 
-    def _serve_status(self, query: zenoh.Query) -> tuple[bool, str, dict[str, Any]]:
-        return True, keys.status(self.bench, self.name), self.status()
+    def add_queryable(self, stream: str, handler: BytesHandler) -> None:
+        """Serve ``cmfm/<bench>/<node>/<stream>`` as a queryable replying raw bytes (e.g. a block):
+        ``handler(payload dict)`` returns them; raising gives an error reply (JSON envelope) naming why.
+        Closed with the node."""
+        keys.check_name(stream, "stream name")
+        if stream in self._queryables:
+            raise ValueError(f"queryable {stream!r} is already defined on node {self.name!r}")
+        self._queryables[stream] = handler
+        if self._stack is not None:  # the node is open: serve it now, closed with the node
+            self._serve_queryable(self._stack, stream, handler)
 
-    def _serve_command(self, query: zenoh.Query) -> tuple[bool, str, dict[str, Any]]:
-        name = str(query.key_expr).rsplit("/", 1)[-1]
-        base = {"node": self.name, "command": name}
+    def _serve_queryable(self, stack: ExitStack, stream: str, handler: BytesHandler) -> None:
+        server = QueryServer(self.session, keys.stream(self.bench, self.name, stream),
+                             lambda key, raw: self._serve_bytes(key, raw, handler))
+        stack.callback(server.close)
+
+    def _serve_status(self, key: str, raw: bytes | None) -> Served:
+        return True, keys.status(self.bench, self.name), json.dumps(self.status(), default=json_default)
+
+    def _serve_bytes(self, key: str, raw: bytes | None, handler: BytesHandler) -> Served:
+        stream = key.rsplit("/", 1)[-1]
+        try:
+            return True, key, handler(parse_payload(raw))
+        except Exception as exc:
+            return False, "", encode_reply(self.name, stream, error=f"{exc}")
+
+    def _serve_command(self, key: str, raw: bytes | None) -> Served:
+        name = key.rsplit("/", 1)[-1]
         if name not in self._commands:
             known = ", ".join(sorted(self._commands))
-            return False, "", {**base, "ok": False, "error": f"unknown command {name!r} on node {self.name!r} "
-                                                             f"(known: {known})"}
+            return False, "", encode_reply(self.name, name, error=f"unknown command {name!r} on node {self.name!r} "
+                                                                   f"(known: {known})")
         try:
-            payload = _parse_payload(query)
-            result = self._commands[name](payload)
+            result = self._commands[name](parse_payload(raw))
         except Exception as exc:
             log.warning("command %s on %s/%s failed: %s", name, self.bench, self.name, exc)
-            return False, "", {**base, "ok": False, "error": f"{type(exc).__name__}: {exc}"}
-        return True, keys.command(self.bench, self.name, name), {**base, "ok": True, "result": result}
+            return False, "", encode_reply(self.name, name, error=f"{type(exc).__name__}: {exc}")
+        return True, keys.command(self.bench, self.name, name), encode_reply(self.name, name, result)
 
     def _cmd_shutdown(self, payload: dict[str, Any]) -> dict[str, Any]:
         reason = payload.get("reason", "cmd/shutdown")
@@ -458,19 +424,6 @@ class Node:
 
 
 # ---------------------------------------------------------------------- client side
-def _decode_reply(reply: zenoh.Reply, what: str) -> dict[str, Any]:
-    sample = reply.ok if reply.ok is not None else reply.err
-    try:
-        body = json.loads(sample.payload.to_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CommandError(f"{what}: reply is not JSON: {exc}") from None
-    if not isinstance(body, dict):
-        raise CommandError(f"{what}: reply is not a JSON object")
-    if reply.ok is None:
-        body["ok"] = False
-    return body
-
-
 def call(session: zenoh.Session, bench: str, node: str, command: str,
          payload: Mapping[str, Any] | None = None, *, timeout_s: float = 2.0) -> Any:
     """Run ``command`` on ``node`` and return its result.
@@ -485,10 +438,7 @@ def call(session: zenoh.Session, bench: str, node: str, command: str,
                                timeout=timeout_s))
     if not replies:
         raise CommandError(f"{what}: no reply within {timeout_s} s (is the node running?)")
-    body = _decode_reply(replies[0], what)
-    if not body.get("ok"):
-        raise CommandError(f"{what} failed: {body.get('error', body)}")
-    return body.get("result")
+    return decode_zenoh_reply(replies[0], what)
 
 
 def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: float = 2.0) -> dict[str, Any]:
@@ -497,7 +447,7 @@ def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: floa
     replies = list(session.get(keys.status(bench, node), timeout=timeout_s))
     if not replies:
         raise CommandError(f"{what}: no reply within {timeout_s} s (is the node running?)")
-    return _decode_reply(replies[0], what)
+    return decode_zenoh_status(replies[0], what)
 
 
 def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -> dict[str, dict[str, Any]]:
@@ -505,7 +455,7 @@ def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) ->
     out: dict[str, dict[str, Any]] = {}
     for reply in session.get(keys.all_status(bench), target=zenoh.QueryTarget.ALL,
                              consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout_s):
-        body = _decode_reply(reply, f"status of bench {bench!r}")
+        body = decode_zenoh_status(reply, f"status of bench {bench!r}")
         if "node" in body:
             out[str(body["node"])] = body
     return out

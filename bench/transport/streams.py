@@ -36,19 +36,20 @@ MATCH_POLL_S = 0.01
 """Poll interval while waiting for a subscriber to match a publisher [s]."""
 
 
-class StreamPublisher:
-    """Publish a sample stream on one key: blocks of shape (n_channels, n_samples).
+class BlockPublisher:
+    """Number, encode and send the blocks of one stream, whatever carries them: a zenoh publisher
+    (:class:`StreamPublisher`) or the in-memory bus of an in-process run.
 
     Parameters
     ----------
-    session : zenoh.Session
-        An open session.
     key : str
         Concrete key expression, normally ``bench.transport.keys.stream(bench, node, name)``.
     channels, units : sequence of str
         Channel names and their SI units, one per row of every block.
     fs_hz : float
         Sample rate [Hz].
+    send : callable(bytes)
+        Delivers one encoded block.
     meta : mapping, optional
         Extra header keys sent with every block (``run_id``, ``tag``, ...).
     first_sample : int
@@ -57,11 +58,11 @@ class StreamPublisher:
 
     def __init__(
         self,
-        session: zenoh.Session,
         key: str,
         channels: Sequence[str],
         units: Sequence[str],
         fs_hz: float,
+        send: Callable[[bytes], None],
         *,
         meta: Mapping[str, Any] | None = None,
         first_sample: int = 0,
@@ -79,11 +80,7 @@ class StreamPublisher:
         # Validate the stream's constants once, with a one-sample dummy block.
         encode_block(np.zeros((len(self.channels), 1)), seq=0, first_sample=self.next_sample, fs_hz=self.fs_hz,
                      channels=self.channels, units=self.units, stream_id=self.stream_id, meta=self.meta)
-        self._pub = session.declare_publisher(
-            self.key,
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            reliability=zenoh.Reliability.RELIABLE,
-        )
+        self._send: Callable[[bytes], None] | None = send
 
     def put(self, data: np.ndarray, *, meta: Mapping[str, Any] | None = None) -> int:
         """Publish one block (blocks while the transport applies back-pressure); returns its ``seq``.
@@ -91,19 +88,68 @@ class StreamPublisher:
         ``meta`` adds header keys to this block only. Raises ValueError/BlockError for a block of the
         wrong shape or with NaN/inf samples (nothing is sent then).
         """
+        if self._send is None:
+            raise RuntimeError(f"publisher of {self.key} is closed")
         arr = np.asarray(data, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[0] != len(self.channels):
             raise ValueError(f"block for {self.key} must have shape ({len(self.channels)}, n), got {arr.shape}")
         extra = {**self.meta, **meta} if meta else self.meta
         payload = encode_block(arr, seq=self.seq, first_sample=self.next_sample, fs_hz=self.fs_hz,
                                channels=self.channels, units=self.units, stream_id=self.stream_id, meta=extra)
-        self._pub.put(payload)
+        self._send(payload)
         seq = self.seq
         self.seq += 1
         self.next_sample += arr.shape[1]
         self.blocks += 1
         self.samples += arr.shape[1]
         return seq
+
+    def status(self) -> dict[str, Any]:
+        """Counters for the node's status reply."""
+        return {"blocks": self.blocks, "samples": self.samples, "next_seq": self.seq,
+                "next_sample": self.next_sample, "fs_hz": self.fs_hz, "channels": list(self.channels),
+                "units": list(self.units), "stream_id": self.stream_id}
+
+    def close(self) -> None:
+        """Stop sending (idempotent)."""
+        self._send = None
+
+    def __enter__(self) -> BlockPublisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class StreamPublisher(BlockPublisher):
+    """Publish a sample stream on one zenoh key: blocks of shape (n_channels, n_samples).
+
+    ``session`` is an open zenoh session; the other parameters are :class:`BlockPublisher`'s. Blocks go
+    out with congestion control BLOCK and reliable delivery (back-pressure).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key: str,
+        channels: Sequence[str],
+        units: Sequence[str],
+        fs_hz: float,
+        *,
+        meta: Mapping[str, Any] | None = None,
+        first_sample: int = 0,
+    ):
+        pub = session.declare_publisher(
+            str(key),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        try:
+            super().__init__(key, channels, units, fs_hz, pub.put, meta=meta, first_sample=first_sample)
+        except BaseException:
+            pub.undeclare()
+            raise
+        self._pub = pub
 
     @property
     def matching(self) -> bool:
@@ -119,23 +165,12 @@ class StreamPublisher:
             time.sleep(MATCH_POLL_S)
         return True
 
-    def status(self) -> dict[str, Any]:
-        """Counters for the node's status reply."""
-        return {"blocks": self.blocks, "samples": self.samples, "next_seq": self.seq,
-                "next_sample": self.next_sample, "fs_hz": self.fs_hz, "channels": list(self.channels),
-                "units": list(self.units), "stream_id": self.stream_id}
-
     def close(self) -> None:
         """Undeclare the publisher (idempotent)."""
+        super().close()
         if self._pub is not None:
             self._pub.undeclare()
             self._pub = None
-
-    def __enter__(self) -> StreamPublisher:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 @dataclass
@@ -187,6 +222,87 @@ class _RateLimitedLog:
         log.warning("%s%s", message, f" (+{more} more since last report)" if more else "")
 
 
+class BlockReceiver:
+    """Validate, order-check and count the blocks of a stream, whatever delivers them (a zenoh
+    subscriber, or the in-memory bus of an in-process run): one implementation of the reader's checks.
+
+    Parameters are those of :class:`StreamSubscriber` (``key`` names the stream in messages).
+    """
+
+    def __init__(
+        self,
+        key: str,
+        *,
+        expected_channels: int | Sequence[str] | None = None,
+        expected_fs: float | None = None,
+        on_block: Callable[[Block], None] | None = None,
+        on_error: Callable[[str, BlockError], None] | None = None,
+        on_gap: Callable[[Gap], None] | None = None,
+    ):
+        self.key = str(key)
+        self.expected_channels = expected_channels
+        self.expected_fs = expected_fs
+        self.on_block = on_block
+        self.on_error = on_error
+        self.on_gap = on_gap
+        self.counters = StreamCounters()
+        self._lock = threading.Lock()
+        self._checkers: dict[str, StreamChecker] = {}
+        self._log = _RateLimitedLog()
+
+    def handle(self, key: str, payload: bytes) -> Block | None:
+        """Take one payload received on ``key``: the accepted block (after ``on_block``), or None."""
+        with self._lock:
+            self.counters.received += 1
+        try:
+            block = decode_block(payload, expected_channels=self.expected_channels,
+                                 expected_fs=self.expected_fs, key=key)
+            checker = self._checkers.setdefault(key, StreamChecker(key))
+            restarts = checker.restarts
+            gap = checker.check(block)
+        except BlockError as err:
+            with self._lock:
+                self.counters.rejected[err.fault] = self.counters.rejected.get(err.fault, 0) + 1
+            self._log.warning(key, err.fault, f"rejected block on {key}: {err}")
+            if self.on_error is not None:
+                self._call(self.on_error, key, err)
+            return None
+        with self._lock:
+            self.counters.accepted += 1
+            self.counters.samples += block.n_samples
+            self.counters.restarts += checker.restarts - restarts
+            if gap is not None:
+                self.counters.gaps += 1
+                self.counters.missing_blocks += gap.missing_blocks
+                self.counters.missing_samples += gap.missing_samples
+        if gap is not None:
+            self._log.warning(key, "gap", str(gap))
+            if self.on_gap is not None:
+                self._call(self.on_gap, gap)
+        if self.on_block is not None:
+            self._call(self.on_block, block)
+        return block
+
+    def _call(self, fn: Callable[..., None], *args: Any) -> None:
+        try:
+            fn(*args)
+        except Exception:
+            with self._lock:
+                self.counters.callback_errors += 1
+            log.exception("callback %r of the subscriber on %s failed", fn, self.key)
+
+    def snapshot(self) -> StreamCounters:
+        """A consistent copy of the counters."""
+        with self._lock:
+            c = self.counters
+            return StreamCounters(c.received, c.accepted, c.samples, dict(c.rejected), c.gaps, c.missing_blocks,
+                                  c.missing_samples, c.restarts, c.callback_errors)
+
+    def status(self) -> dict[str, Any]:
+        """Counters for the node's status reply."""
+        return self.snapshot().as_dict()
+
+
 class StreamSubscriber:
     """Receive, validate and order-check a sample stream (a concrete key or a wildcard expression).
 
@@ -227,21 +343,19 @@ class StreamSubscriber:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity!r}")
         self.key = str(key)
-        self.expected_channels = expected_channels
-        self.expected_fs = expected_fs
         self.on_block = on_block
-        self.on_error = on_error
-        self.on_gap = on_gap
-        self.counters = StreamCounters()
-        self._lock = threading.Lock()
-        self._checkers: dict[str, StreamChecker] = {}
-        self._log = _RateLimitedLog()
+        self._rx = BlockReceiver(self.key, expected_channels=expected_channels, expected_fs=expected_fs,
+                                 on_block=on_block, on_error=on_error, on_gap=on_gap)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))
         self._thread = threading.Thread(target=self._drain, args=(self._sub.handler,),
                                         name=f"sub {self.key}", daemon=True)
         self._thread.start()
+
+    @property
+    def counters(self) -> StreamCounters:
+        return self._rx.counters
 
     # ------------------------------------------------------------------ drain thread
     def _drain(self, handler: Any) -> None:
@@ -253,36 +367,8 @@ class StreamSubscriber:
             self._handle(str(sample.key_expr), sample.payload.to_bytes())
 
     def _handle(self, key: str, payload: bytes) -> None:
-        with self._lock:
-            self.counters.received += 1
-        try:
-            block = decode_block(payload, expected_channels=self.expected_channels,
-                                 expected_fs=self.expected_fs, key=key)
-            checker = self._checkers.setdefault(key, StreamChecker(key))
-            restarts = checker.restarts
-            gap = checker.check(block)
-        except BlockError as err:
-            with self._lock:
-                self.counters.rejected[err.fault] = self.counters.rejected.get(err.fault, 0) + 1
-            self._log.warning(key, err.fault, f"rejected block on {key}: {err}")
-            if self.on_error is not None:
-                self._call(self.on_error, key, err)
-            return
-        with self._lock:
-            self.counters.accepted += 1
-            self.counters.samples += block.n_samples
-            self.counters.restarts += checker.restarts - restarts
-            if gap is not None:
-                self.counters.gaps += 1
-                self.counters.missing_blocks += gap.missing_blocks
-                self.counters.missing_samples += gap.missing_samples
-        if gap is not None:
-            self._log.warning(key, "gap", str(gap))
-            if self.on_gap is not None:
-                self._call(self.on_gap, gap)
-        if self.on_block is not None:
-            self._call(self.on_block, block)
-        else:
+        block = self._rx.handle(key, payload)
+        if block is not None and self.on_block is None:
             self._enqueue(block)
 
     def _enqueue(self, block: Block) -> None:
@@ -293,14 +379,6 @@ class StreamSubscriber:
                 return
             except queue.Full:
                 continue
-
-    def _call(self, fn: Callable[..., None], *args: Any) -> None:
-        try:
-            fn(*args)
-        except Exception:
-            with self._lock:
-                self.counters.callback_errors += 1
-            log.exception("callback %r of the subscriber on %s failed", fn, self.key)
 
     # ------------------------------------------------------------------ public
     def recv(self, timeout_s: float | None = None) -> Block | None:
@@ -314,14 +392,11 @@ class StreamSubscriber:
 
     def snapshot(self) -> StreamCounters:
         """A consistent copy of the counters."""
-        with self._lock:
-            c = self.counters
-            return StreamCounters(c.received, c.accepted, c.samples, dict(c.rejected), c.gaps, c.missing_blocks,
-                                  c.missing_samples, c.restarts, c.callback_errors)
+        return self._rx.snapshot()
 
     def status(self) -> dict[str, Any]:
         """Counters for the node's status reply."""
-        return self.snapshot().as_dict()
+        return self._rx.status()
 
     def wait_for(self, accepted: int, timeout_s: float) -> bool:
         """Wait until ``accepted`` blocks have been accepted (for tests and start-up); returns success."""
@@ -347,3 +422,14 @@ class StreamSubscriber:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def bench_subscriber(session: zenoh.Session, bench: str) -> Callable[..., StreamSubscriber]:
+    """``subscribe(node, stream, **kwargs)`` -> a :class:`StreamSubscriber` on ``cmfm/<bench>/<node>/<stream>``
+    (for observers such as the Rerun bridge)."""
+    from bench.transport import keys
+
+    def subscribe(node: str, stream: str, **kwargs: Any) -> StreamSubscriber:
+        return StreamSubscriber(session, keys.stream(bench, node, stream), **kwargs)
+
+    return subscribe

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from bench.report.tables import table1, table2
-from bench.runs.setup import campaign_runs, lab_setup, run_in_process
+from bench.lab.executor import run_in_process
+from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import load_config, merge
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
@@ -64,10 +65,14 @@ def test_invalid_campaign_settings_are_named():
 
 @pytest.mark.slow
 def test_full_campaign_meets_the_acceptance_criteria():
+    from bench.lab.executor import InProcessExecutor
     from bench.lab.reproduce import run_campaign
     from bench.report.tables import campaign_tables
 
-    setup, results, _ = run_campaign(load_config())
+    cfg = load_config()
+    setup = lab_setup(cfg)
+    with InProcessExecutor(cfg) as ex:
+        results, _ = run_campaign(setup, ex)
     t1, t2 = campaign_tables(setup, results)
     for row in t1["modes"]:
         assert row["experiment_hz"] == pytest.approx(row["as_built_hz"], rel=0.01), row

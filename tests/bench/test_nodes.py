@@ -13,19 +13,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.runs.setup import campaign_runs, lab_setup, run_in_process
+from bench.lab.executor import run_in_process
+from bench.runs.setup import campaign_runs, lab_setup
 from bench.cli.nodes import register
 from bench.config import ConfigError, dumps, load_config, merge
-from bench.lab.node_executor import NodeExecutor, RunIncomplete, reproduce_through_nodes
-from bench.nodes.common import (
-    INPUTS_OF,
-    METER_DRIVE,
-    METER_PHASE,
-    METER_SENSORS,
-    PLATFORM_ACCELEROMETERS,
-    PLATFORM_CASING,
-    start_run_payload,
-)
+from bench.lab.node_executor import NodeExecutor, RunIncomplete
+from bench.lab.reproduce import reproduce
+from bench.nodes.common import start_run_payload
+from bench.nodes.graph import GRAPH
 from bench.transport import keys
 from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
@@ -131,8 +126,8 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
     rates = ex.rates
     before = {n: get_status(ex.session, ex.bench, n) for n in ("meter", "estimator")}
     with open_session(ex.params, ex.bench) as s:
-        for layout in (PLATFORM_CASING, PLATFORM_ACCELEROMETERS, METER_SENSORS, METER_DRIVE, METER_PHASE):
-            node = INPUTS_OF[layout.path]
+        for layout in (s for s in GRAPH.streams if s.consumers):
+            (node,) = layout.consumers
             key = keys.stream(ex.bench, layout.node, layout.name)
             fs = rates.of(layout)
             pub = s.declare_publisher(key)
@@ -215,7 +210,7 @@ def test_a_run_at_another_sample_rate_than_the_nodes_is_refused(bench_a):
 def test_invalid_config_fails_before_any_process_starts(tmp_path, override, message):
     before = children()
     with pytest.raises(ConfigError, match=message):
-        reproduce_through_nodes(merge(short_cfg(), override), tmp_path / "out", progress=False)
+        reproduce(merge(short_cfg(), override), tmp_path / "out", progress=False)
     assert children() <= before
     assert not (tmp_path / "out").exists()
     with pytest.raises(ConfigError, match="unknown config key 'experiments.bogus'"):

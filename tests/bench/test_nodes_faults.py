@@ -14,11 +14,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.runs.setup import campaign_runs, lab_setup, make_platform_stage, run_in_process
+from bench.lab.executor import run_in_process
+from bench.runs.setup import campaign_runs, lab_setup, make_platform_stage
 from bench.cli.nodes import register
 from bench.config import dumps
 from bench.lab.node_executor import NodeExecutor, RunIncomplete
-from bench.nodes.common import PLATFORM_CASING, start_run_payload
+from bench.nodes.common import start_run_payload
+from bench.nodes.graph import GRAPH
+
+PLATFORM_CASING = GRAPH.stream("platform/casing")
 from bench.transport import keys
 from bench.transport.node import call, get_status
 from bench.transport.session import open_session
@@ -179,7 +183,7 @@ def test_reproduce_through_failing_nodes_raises_and_writes_no_table(rt_bench, tm
     killer.start()
     try:
         with pytest.raises(RunIncomplete, match="run incomplete: node platform lost"):
-            reproduce(ex.cfg, tmp_path / "out", progress=False, executor=ex, how="through the Zenoh nodes")
+            reproduce(ex.cfg, tmp_path / "out", progress=False, bench=ex.bench, launch=False)
     finally:
         stop.set()
         killer.join()
