@@ -20,7 +20,7 @@ from bench.config import ConfigError, dumps, load_config, merge
 from bench.lab.node_executor import NodeExecutor, RunIncomplete
 from bench.lab.reproduce import reproduce
 from bench.nodes.common import start_run_payload
-from bench.nodes.graph import GRAPH
+from bench.nodes.graph import GRAPH, Rate
 from bench.transport import keys
 from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
@@ -173,8 +173,8 @@ def _with(cfg, section, key, value=None):
     ({"config_toml": ("experiments", "bogus = 1")}, "unknown config key 'experiments.bogus'"),
     ({"duration_s": -1.0}, "duration_s.*must be positive, got -1.0"),
     ({"config_toml": ("excitation.random", "f_high_hz", 13000.0)}, "f_high_hz = 13000.0 Hz is not below Nyquist"),
-    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of single, broadband, table2, got 'bogus'"),
-    ({"spec": {"force_rms": [1.0, 2.0]}}, "spec.force_rms must be null or a list of 6 numbers"),
+    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of 'single', 'broadband', 'table2', got 'bogus'"),
+    ({"spec": {"force_rms": [1.0, 2.0]}}, "spec.force_rms must be null or 6 finite non-negative numbers"),
     ({"block_size": 0}, "block_size must be a positive integer, got 0"),
     ({"run_id": ""}, "run_id must be a string"),
     ({"extra": 1}, "unknown start_run field 'extra'"),
@@ -339,20 +339,24 @@ def test_rerun_bridge_records_the_streams_of_a_run(bench_a, tmp_path, monkeypatc
     import rerun.chunk as rc
 
     from bench.nodes.rerun_bridge import RerunBridge
+    from bench.recording.view import rerun_params
 
     for var in ("HOME", "XDG_CONFIG_HOME", "XDG_DATA_HOME"):
         monkeypatch.setenv(var, str(tmp_path / "home" / var.lower()))
     ex, setup, runs = bench_a
     path = tmp_path / "up.rrd"
-    with RerunBridge(ex.session, ex.bench, ex.cfg, rrd_path=path, live=False) as bridge:
+    with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(ex.cfg), rrd_path=path, live=False) as bridge:
         ex(setup, runs["table2_1"])
-        deadline = time.monotonic() + 5
-        # 25 blocks on each of the 5 time streams, and the final PSD (runs shorter than 20 averages)
-        while bridge.blocks < 5 * 25 + 1 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        # 25 blocks on each time stream the graph shows (drive on: all six), and the final PSD (runs
+        # shorter than 20 averages)
+        n_time = sum(1 for s in GRAPH.streams if s.rerun and s.rate is not Rate.SPECTRUM)
+        assert n_time == 6
+        while bridge.blocks < n_time * 25 + 1 and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert bridge.blocks == 5 * 25 + 1
+        assert bridge.blocks == n_time * 25 + 1
     entities = {c.entity_path for c in rc.RrdReader(path).stream().to_chunks()}
     for e in ("signals/legs", "signals/casing/linear", "signals/meter/sensors", "signals/meter/phase",
-              "signals/meter/flow", "signals/meter/drive"):
+              "signals/meter/flow", "signals/meter/drive", "signals/meter/casing_accelerometers/linear"):
         assert "/" + e in entities, (e, sorted(entities))
     assert any(e.startswith("/spectra/psd/casing") for e in entities), sorted(entities)

@@ -21,14 +21,13 @@ from bench.config import dumps
 from bench.lab.node_executor import NodeExecutor, RunIncomplete
 from bench.nodes.common import start_run_payload
 from bench.nodes.graph import GRAPH
-
-PLATFORM_CASING = GRAPH.stream("platform/casing")
 from bench.transport import keys
 from bench.transport.node import call, get_status
 from bench.transport.session import open_session
 from bench.transport.streams import StreamPublisher
 from tests.bench.test_nodes import assert_same_result, short_cfg, slow_subscriber
 
+PLATFORM_CASING = GRAPH.stream("platform/casing")
 DETECT_S = 2.0  # a lost node must end the run within this [s]
 
 
