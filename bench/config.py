@@ -22,12 +22,14 @@ from typing import Any, TypeVar
 import numpy as np
 import tomli_w
 
+from bench.errors import BadInput
+
 T = TypeVar("T")
 
 DEFAULTS_PACKAGE = "bench.defaults"
 
 
-class ConfigError(ValueError):
+class ConfigError(BadInput, ValueError):
     """An invalid configuration: the message names the offending key and value."""
 
 

@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from bench.config import load_config
+from bench.errors import require
+from bench.options import config_option, duration_option, out_option, rerun_option
 
 
 def register(cli: click.Group) -> None:
@@ -15,25 +17,27 @@ def register(cli: click.Group) -> None:
 
 
 @click.command("reproduce")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("out"),
-              show_default=True, help="Folder for tables, figures, report, config and run.rrd.")
-@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="TOML file overriding any subset of the default config.")
-@click.option("--duration", "duration_s", type=float, default=None,
-              help="Length of each run [s] (default: the config's experiments.duration_s, 60 s).")
-@click.option("--block-size", "block_size", type=int, default=None, help="Samples per block through the chain.")
-@click.option("--rerun", "rerun_live", is_flag=True, help="Also stream to a live Rerun viewer (loopback only).")
+@out_option("Folder for tables, figures, report, config and run.rrd.", default=Path("out"))
+@config_option
+@duration_option("Length of each run [s] (default: the config's experiments.duration_s, 60 s).")
+@click.option("--block-size", "block_size", type=click.IntRange(min=1), default=None,
+              help="Samples per block through the chain.")
+@rerun_option("Also stream to a live Rerun viewer (loopback only).")
 @click.option("--in-process", "in_process", is_flag=True,
               help="Run the three stages in this process instead of through the Zenoh nodes.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def reproduce_command(out_dir: Path, config_path: Path | None, duration_s: float | None, block_size: int | None,
-                      rerun_live: bool, in_process: bool, quiet: bool) -> None:
+@click.pass_context
+def reproduce_command(ctx: click.Context, out_dir: Path, config_path: Path | None, duration_s: float | None,
+                      block_size: int | None, rerun_live: bool, in_process: bool, quiet: bool) -> None:
     """Run the campaign of Section 4 and write Tables 1-2, figures and report.md to OUT.
 
     By default the platform, meter and estimator run as separate node processes talking over Zenoh on
     localhost (a router process is started for the bench); --in-process gives the same tables in one
-    process.
+    process. A run that fails (a node lost, a stream incomplete) writes no tables and exits with status 1.
     """
+    require("rerun", ctx.command_path)  # the campaign always writes run.rrd
+    if not in_process:
+        require("zenoh", f"{ctx.command_path} (without --in-process)")
     cfg = load_config(config_path)
     if in_process:
         from bench.lab.reproduce import reproduce

@@ -1,7 +1,8 @@
-"""The ``bench`` command line.
+"""The ``bench`` command line: the root group and the model and config commands.
 
-Every error in arguments, files or config ends in one line ``bench: error: ...`` naming the bad value,
-and exit status 2.
+The exit contract (:mod:`bench.errors`): every failure ends in one line ``bench: error: ...`` on stderr,
+never a traceback; exit status 2 for bad arguments, config or input files, 1 for a run that failed.
+Shared options are defined once in :mod:`bench.options`.
 """
 
 from __future__ import annotations
@@ -12,25 +13,19 @@ from pathlib import Path
 
 import click
 
-from bench.config import ConfigError, dumps, load_config
-from bench.runs.models import MODEL_NAMES, nominal_model
-
-EXIT_USAGE = 2
-EXIT_RUN_FAILED = 1
-
-config_option = click.option(
-    "--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-    help="TOML file overriding any subset of the default config (see `bench config show`).",
-)
-model_option = click.option(
-    "--model", "model_name", type=click.Choice(MODEL_NAMES), default=None,
-    help="Meter model (default: the config's [model] name).",
-)
+from bench.config import dumps, load_config
+from bench.errors import ContractGroup
+from bench.options import config_option, json_option, model_option, out_option
+from bench.runs.models import nominal_model
+from estimator.vibration_criteria import vc_names
 
 
-@click.group()
+@click.group(cls=ContractGroup)
 def cli() -> None:
-    """cmfm-bench: a virtual shaker-test bench for Coriolis mass-flow meters."""
+    """cmfm-bench: a virtual shaker-test bench for Coriolis mass-flow meters.
+
+    Exit status: 0 done, 1 a run that failed, 2 bad arguments, config or input files.
+    """
 
 
 # ----------------------------------------------------------------------------------- config
@@ -55,7 +50,7 @@ def model() -> None:
 @model.command("modes")
 @model_option
 @config_option
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@json_option
 def model_modes(model_name: str | None, config_path: Path | None, as_json: bool) -> None:
     """Natural frequencies and mode types of the meter model."""
     cfg = load_config(config_path)
@@ -74,8 +69,7 @@ def model_modes(model_name: str | None, config_path: Path | None, as_json: bool)
 
 
 @model.command("figures")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Folder for the PNG figures and their CSV data.")
+@out_option("Folder for the PNG figures and their CSV data.")
 @model_option
 @config_option
 def model_figures(out_dir: Path, model_name: str | None, config_path: Path | None) -> None:
@@ -90,10 +84,12 @@ def model_figures(out_dir: Path, model_name: str | None, config_path: Path | Non
 @model.command("error")
 @model_option
 @config_option
-@click.option("--psd", "psd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="CSV of a 6-direction disturbance PSD (see docs/psd-format.md).")
-@click.option("--vc", "vc_name", default=None, help="A Vibration Criterion curve, e.g. VC-C.")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
+@click.option("--psd", "psd_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
+              default=None, help="CSV of a 6-direction disturbance PSD, header f_hz,a_x,a_y,a_z,alpha_Rx,alpha_Ry,"
+                                 "alpha_Rz (format: docs/psd-format.md in the cmfm-bench repository).")
+@click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
+              help="A Vibration Criterion curve.")
+@json_option
 def model_error(model_name: str | None, config_path: Path | None, psd_path: Path | None,
                 vc_name: str | None, as_json: bool) -> None:
     """RMS phase and mass-flow error (Eq. 29/33) for a disturbance PSD or a VC curve."""
@@ -110,44 +106,22 @@ def model_error(model_name: str | None, config_path: Path | None, psd_path: Path
             click.echo(f"{key}: {value}")
 
 
-def _register_optional_commands() -> None:
-    """Commands that live in their own modules: the lab campaign, the Zenoh nodes."""
+def _register_commands() -> None:
+    """Commands that live in their own modules: the lab campaign, the Zenoh nodes (listed even without
+    zenoh installed: run, they say what to install)."""
     from bench.cli.lab import register as register_lab
+    from bench.cli.nodes import register as register_nodes
 
     register_lab(cli)
-    try:
-        from bench.cli.nodes import register as register_nodes
-    except ImportError:  # the node commands are optional until their module exists
-        return
     register_nodes(cli)
 
 
-_register_optional_commands()
+_register_commands()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the CLI, turning every user error into one line and exit status 2."""
-    try:
-        cli.main(args=argv, prog_name="bench", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("bench: aborted", err=True)
-        return 130
-    except click.exceptions.UsageError as exc:
-        click.echo(f"bench: error: {exc.format_message()}", err=True)
-        return EXIT_USAGE
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
-    except (ConfigError, ValueError, FileNotFoundError) as exc:
-        click.echo(f"bench: error: {exc}", err=True)
-        return EXIT_USAGE
-    except RuntimeError as exc:  # a run that could not complete (a node lost, a stream cut): no tables
-        from bench.lab.node_executor import RunIncomplete
-
-        if not isinstance(exc, RunIncomplete):
-            raise
-        click.echo(f"bench: error: {exc}", err=True)
-        return EXIT_RUN_FAILED
-    return 0
+    """Entry point of ``bench``: run the CLI and return its exit status (:mod:`bench.errors`)."""
+    return cli.main(args=argv, prog_name="bench", standalone_mode=False)
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ import zenoh
 
 from bench.runs.setup import LabSetup, RunResult, RunSpec, StageTimes, campaign_runs, lab_setup
 from bench.config import build, dumps
+from bench.errors import RunFailed
 from bench.nodes.common import (
     ABORTED,
     DONE,
@@ -83,7 +84,7 @@ STALL_TIMEOUT_S = 30.0
 """Default: a run whose estimator makes no progress for this long is declared stalled [s]."""
 
 
-class RunIncomplete(RuntimeError):
+class RunIncomplete(RunFailed, RuntimeError):
     """A run through the nodes that did not complete: the message names the node or stream and why."""
 
 

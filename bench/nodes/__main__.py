@@ -1,12 +1,10 @@
 """``python -m bench.nodes platform|meter|estimator [options]``: one node process (as ``bench platform`` ...).
 
 The executor and ``bench up`` start the nodes this way, so they do not depend on which commands the
-``bench`` CLI registers.
+``bench`` CLI registers; the commands live in :mod:`bench.nodes.entry`.
 """
 
-import sys
-
-from bench.cli.nodes import node_group
+from bench.nodes.entry import node_group
 
 if __name__ == "__main__":
-    sys.exit(node_group.main(prog_name="python -m bench.nodes"))
+    node_group.main(prog_name="python -m bench.nodes")

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.errors import BadInput
 from meter.modal import CASING_AXES
 
 #: Column names of the file, frequency first.
@@ -29,7 +30,7 @@ COLUMNS: tuple[str, ...] = ("f_hz", *CASING_AXES)
 UNITS_COMMENT = "one-sided PSD; f_hz [Hz], a_x a_y a_z [(m/s^2)^2/Hz], alpha_Rx alpha_Ry alpha_Rz [(rad/s^2)^2/Hz]"
 
 
-class PsdFileError(ValueError):
+class PsdFileError(BadInput, ValueError):
     """A malformed PSD file; the message names the file, line and column."""
 
 
