@@ -24,11 +24,14 @@ import importlib
 import os
 import sys
 import traceback
-from collections.abc import Sequence
+import typing
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import click
+
+F = typing.TypeVar("F", bound=Callable[..., Any])
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
@@ -77,11 +80,37 @@ class MissingDependency(BadInput):
 
 
 def require(module: str, who: str) -> None:
-    """Import ``module`` or raise :class:`MissingDependency` naming ``who`` (e.g. ``"bench up"``) needs it."""
+    """Import ``module`` or raise :class:`MissingDependency`.
+
+    Parameters
+    ----------
+    module : str
+        Module name, e.g. ``"zenoh"`` (:data:`OPTIONAL_DEPENDENCIES` maps it to what to install).
+    who : str
+        What needs it, for the message, e.g. ``"bench up"``.
+    """
     try:
         importlib.import_module(module)
     except ImportError as exc:
         raise MissingDependency(module, who) from exc
+
+
+def needs(*modules: str) -> Callable[[F], F]:
+    """Decorator: the click command checks ``modules`` are importable before it runs (:func:`require`).
+
+    Put it below ``@click.command`` and the options, so the check runs after the arguments are parsed:
+    bad arguments are reported first, and ``bench --help`` never imports ``modules``.
+    """
+    def decorate(fn: F) -> F:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            ctx = click.get_current_context(silent=True)
+            who = ctx.command_path if ctx is not None else fn.__name__
+            for module in modules:
+                require(module, who)
+            return fn(*args, **kwargs)
+        return typing.cast(F, wrapper)
+    return decorate
 
 
 @dataclass(frozen=True)
@@ -106,7 +135,18 @@ def _is_known_run_failure(exc: BaseException) -> bool:
 
 
 def failure(exc: BaseException) -> Failure:
-    """The exit status and error line of ``exc`` (the table in this module's docstring)."""
+    """The exit status and error line of ``exc``: the table in this module's docstring.
+
+    Parameters
+    ----------
+    exc : BaseException
+        What ended the command, click's own exceptions included.
+
+    Returns
+    -------
+    Failure
+        The status, and the one line to print (``None`` for a plain exit, e.g. ``--help``).
+    """
     if isinstance(exc, click.exceptions.Exit):
         return Failure(exc.exit_code, None)
     if isinstance(exc, SystemExit):
@@ -165,16 +205,3 @@ class ContractGroup(click.Group):
             sys.exit(status)
         return status
 
-
-def needs(*modules: str):
-    """Decorator: the click command checks ``modules`` are importable before it runs (:func:`require`)."""
-    def decorate(fn):
-        @functools.wraps(fn)
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            ctx = click.get_current_context(silent=True)
-            who = ctx.command_path if ctx is not None else fn.__name__
-            for module in modules:
-                require(module, who)
-            return fn(*args, **kwargs)
-        return wrapper
-    return decorate

@@ -229,7 +229,7 @@ def test_bench_up_rejects_a_bad_config_and_starts_nothing(tmp_path):
     register(group)
     before = children()
     result = CliRunner().invoke(group, ["up", "--bench", "tbad", "--config", str(bad)])
-    assert result.exit_code != 0 and "experiments.bogus" in str(result.exception or result.output)
+    assert result.exit_code == 2 and "experiments.bogus" in result.output  # a usage error of --config
     assert children() <= before
 
 
