@@ -88,7 +88,7 @@ def model_figures(out_dir: Path, model_name: str | None, config_path: Path | Non
               default=None, help="CSV of a 6-direction disturbance PSD, header f_hz,a_x,a_y,a_z,alpha_Rx,alpha_Ry,"
                                  "alpha_Rz (format: docs/psd-format.md in the cmfm-bench repository).")
 @click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
-              help="A Vibration Criterion curve.")
+              metavar="NAME", help=f"A vibration criterion curve: {', '.join(vc_names())}.")
 @json_option
 def model_error(model_name: str | None, config_path: Path | None, psd_path: Path | None,
                 vc_name: str | None, as_json: bool) -> None:

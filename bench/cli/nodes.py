@@ -40,7 +40,7 @@ def register(cli: click.Group) -> None:
 @config_option
 @realtime_option("Pace the platform node at its sample clock (passed on as its --realtime).")
 @rerun_option("Also show casing, sensors, Delta-phi and partial PSDs in a live Rerun viewer (loopback).")
-@click.option("--log-dir", "log_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--log-dir", "log_dir", type=click.Path(file_okay=False, path_type=Path), default=None, metavar="DIR",
               help="Write each process's output to DIR/<node>.log (default: this terminal).")
 @click.pass_context
 @needs("zenoh")
