@@ -26,6 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from bench.errors import RunFailed
 from bench.nodes.common import NODE_NAMES, START_ORDER, setup_payload, stream_rates
 from bench.nodes.estimator_node import RESULT_STREAM, EstimatorNode, decode_result
 from bench.nodes.graph import GRAPH, StreamRates
@@ -38,7 +39,7 @@ from bench.transport.protocol import CommandError, RunState
 Progress = Callable[[int], None]
 
 
-class RunIncomplete(RuntimeError):
+class RunIncomplete(RunFailed, RuntimeError):
     """A run that did not complete: the message names the node or stream and why."""
 
 
