@@ -34,7 +34,6 @@ HEAVY = (
     ("bench.transport.launcher", "down"),
     ("bench.cli.tap", "tap"),
     ("bench.lab.reproduce", "reproduce"),
-    ("bench.lab.node_executor", "reproduce_through_nodes"),
     ("bench.report.model_figures", "write_model_figures"),
     ("bench.report.model_error", "model_error_report"),
 )
