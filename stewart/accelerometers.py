@@ -134,3 +134,29 @@ class CasingReconstructor:
         if a.ndim != 2 or a.shape[0] != N_LEGS:
             raise ValueError(f"leg_acc must have shape (6, n), got {a.shape}")
         return self.matrix @ a
+
+
+class CasingAccelerometers:
+    """The meter casing's own accelerometers: physical a0 (6, n) plus white noise, ``process(a0) -> (6, n)``.
+
+    The noise has the one-sided ASD ``asd`` [m/s^2/sqrt(Hz)] on the translational channels and the same
+    number in rad/s^2/sqrt(Hz) on the rotational ones, i.e. a per-sample standard deviation of
+    ``asd * sqrt(fs/2)``. It is drawn sample-major, ``(n, 6)`` per block, so any block split gives the same
+    stream.
+
+    Parameters
+    ----------
+    asd : float
+        One-sided amplitude spectral density of the white noise [m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)].
+    fs_hz : float
+        Sample rate [Hz].
+    seed : int or list of int
+        Seed of the noise generator (``numpy.random.default_rng``).
+    """
+
+    def __init__(self, asd: float, fs_hz: float, seed: int | list[int]) -> None:
+        self.rms = float(asd) * np.sqrt(fs_hz / 2)
+        self._rng = np.random.default_rng(seed)
+
+    def process(self, a0: np.ndarray) -> np.ndarray:
+        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms

@@ -39,25 +39,13 @@ from bench.nodes.common import (
 )
 from bench.transport.codec import Block, Gap
 from bench.transport.node import Node
+from stewart.accelerometers import CasingAccelerometers
 
 log = logging.getLogger(__name__)
 
 CASING_NOISE_STREAM = 1
 """Third word of the casing-accelerometer noise seed [accelerometer seed, run seed, this]: keeps the
 stream apart from the leg accelerometers' generator, which is seeded with the accelerometer seed alone."""
-
-
-class CasingAccelerometers:
-    """Physical a0 (6, n) + white noise of one-sided ASD ``asd`` [m/s^2/sqrt(Hz)] (the same ASD is used for
-    the rotational channels, in rad/s^2/sqrt(Hz)), drawn sample-major so any block split gives the same
-    stream."""
-
-    def __init__(self, asd: float, fs_hz: float, seed: list[int]):
-        self.rms = float(asd) * np.sqrt(fs_hz / 2)
-        self._rng = np.random.default_rng(seed)
-
-    def process(self, a0: np.ndarray) -> np.ndarray:
-        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
 
 
 class MeterRun:

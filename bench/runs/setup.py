@@ -23,12 +23,6 @@ from typing import Any
 import numpy as np
 
 from bench.config import ConfigError, build
-from bench.runs.excitation_plans import (
-    RandomForces,
-    casing_variance_gains,
-    flat_casing_multisine,
-    random_force_levels,
-)
 from bench.runs.models import nominal_model
 from bench.runs.stages import EstimatorResult, EstimatorStage, MeterStage, PlatformStage
 from estimator.welch import WelchParams
@@ -42,6 +36,7 @@ from meter.modal import ModalModel
 from meter.simulation import ModalSimulator
 from stewart.accelerometers import AccelerometerArray
 from stewart.backends import make_platform
+from stewart.drive_shaping import RandomForces, casing_variance_gains, flat_casing_multisine, random_force_levels
 from stewart.excitation import ExcitationParams
 from stewart.params import CARTESIAN_AXES, PlatformParams
 

@@ -19,6 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
+from estimator.phase_statistics import StreamingMoments, line_amplitude
 from estimator.welch import CrossSpectrum, WelchEstimator, WelchParams
 from meter.instrument import InstrumentBlock, MeterInstrument
 from meter.modal import CASING_AXES
@@ -28,11 +29,6 @@ from stewart.params import PlatformParams
 #: Channels of the estimator's cross-spectral matrix: measured casing accelerations, then the meter's
 #: actuation and Coriolis displacements (Eq. 15-16).
 ESTIMATOR_CHANNELS: tuple[str, ...] = (*CASING_AXES, "y_act", "y_cor")
-
-
-#: Half-width of the band around the drive line whose PSD gives |y_act| [Hz] (Hann main lobe: 2 Hz at
-#: 1 s segments; disturbance power inside it is ~1e-3 of the line's).
-LINE_HALF_BAND_HZ = 3.0
 
 
 class ForceSource(Protocol):
@@ -118,20 +114,13 @@ class EstimatorResult:
 
 
 class EstimatorStage:
-    """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on.
-
-    Running sums are kept relative to the first analysed Delta-phi value (shifted data), so the variance
-    has no catastrophic cancellation however long the run.
-    """
+    """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on."""
 
     def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int) -> None:
         self.reconstruct = CasingReconstructor(platform)
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
         self.discard = int(discard_samples)
-        self._shift: float | None = None
-        self._n = 0
-        self._sum = 0.0
-        self._sum2 = 0.0
+        self.delta_phi = StreamingMoments()
         self._f_sum = 0.0
         self._n_drive = 0
 
@@ -151,37 +140,18 @@ class EstimatorStage:
                 self._n_drive += n - start
         if delta_phi is not None:
             keep = delta_phi_index >= self.discard
-            values = delta_phi[keep]
-            if values.size:
-                if self._shift is None:
-                    self._shift = float(values[0])
-                d = values - self._shift
-                self._n += d.size
-                self._sum += float(d.sum())
-                self._sum2 += float(d @ d)
+            self.delta_phi.update(delta_phi[keep])
 
     def result(self) -> EstimatorResult:
-        n = self._n
-        mean = (self._sum / n) if n else float("nan")
-        var = (self._sum2 / n - mean**2) if n else float("nan")
         nd = self._n_drive
         spectrum = self.welch.result()
         f_drive = self._f_sum / nd if nd else float("nan")
         return EstimatorResult(
             spectrum=spectrum,
-            delta_phi_mean_rad=(mean + self._shift) if n else float("nan"),
-            delta_phi_rms_rad=float(np.sqrt(max(var, 0.0))) if n else float("nan"),
-            n_delta_phi=n,
+            delta_phi_mean_rad=self.delta_phi.mean,
+            delta_phi_rms_rad=self.delta_phi.std,
+            n_delta_phi=self.delta_phi.n,
             drive_frequency_hz=f_drive,
             drive_amplitude_m=line_amplitude(spectrum, "y_act", f_drive) if nd else float("nan"),
         )
 
-
-def line_amplitude(spectrum: CrossSpectrum, channel: str, f_line_hz: float) -> float:
-    """Amplitude [m] of a sinusoid at ``f_line_hz`` from its PSD: sqrt(2 x power within +-LINE_HALF_BAND_HZ).
-
-    The Hann window's main lobe is +-2 bins of its 1/L resolution wide; the band holds it whole.
-    """
-    f = spectrum.f_hz
-    keep = np.abs(f - f_line_hz) <= LINE_HALF_BAND_HZ
-    return float(np.sqrt(2.0 * np.trapezoid(spectrum.psd(channel)[keep], f[keep])))

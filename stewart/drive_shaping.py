@@ -1,6 +1,6 @@
-"""Excitation for each kind of run: how force commands are chosen so the casing sees the intended levels.
+"""Drive shaping: force commands chosen so the casing sees intended acceleration levels.
 
-The experiment config states what the *casing* should feel (RMS accelerations at the meter origin); the
+An experiment states what the *casing* should feel (RMS accelerations at the meter origin); the
 platform only takes force commands. This module turns one into the other with the platform's own
 frequency response (:func:`stewart.linear.frequency_response`), exactly as a test engineer would
 pre-compute drive levels from a measured platform response:
