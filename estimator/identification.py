@@ -40,6 +40,7 @@ from scipy import optimize, signal
 
 from estimator import frf
 from estimator.welch import CrossSpectrum
+from paramdoc import documented, param
 
 #: Search domain of the damping ratio [-] (a numerical bound of the fit, not a physical parameter).
 ZETA_BOUNDS = (1e-5, 0.3)
@@ -55,39 +56,46 @@ REFINE_TOL = 1e-12
 SIGMA_FLOOR = 1e-6
 
 
+@documented
 @dataclass(frozen=True)
 class IdentificationParams:
-    """Settings of the resonance identification.
+    """Resonance identification: local one-pole-pair fits around each resonance of measured transfer functions."""
 
-    Parameters
-    ----------
-    half_width_hz : float
-        Fit band: bins within this distance of the peak [Hz] (shrunk to half the distance to a
-        neighbouring peak).
-    min_bins : int
-        Minimum number of bins in a fit band; fewer raise ``ValueError``.
-    prominence_db : float
-        Automatic peak picking: minimum prominence of a peak of the (combined) magnitude [dB].
-    min_peak_distance_hz : float
-        Automatic peak picking: minimum distance between picked peaks [Hz].
-    f_min_hz, f_max_hz : float
-        Automatic peak picking: frequency range searched [Hz].
-    max_frequency_std_bins : float
-        Automatic peak picking: a fit whose formal frequency uncertainty exceeds this many bin spacings
-        is taken for a noise peak and dropped [-].
-    leakage_correction : bool
-        Fit the expected Welch estimate of a mode (needs the Welch settings) instead of the bare mode.
-    """
-
-    half_width_hz: float
-    min_bins: int
-    prominence_db: float
-    min_peak_distance_hz: float
-    f_min_hz: float
-    f_max_hz: float
-    max_frequency_std_bins: float
-    leakage_correction: bool
-
+    half_width_hz: float = param(
+        5.0, "Hz",
+        "Fit band: bins within this distance of the peak (shrunk to half the distance to a neighbouring "
+        "peak). 5 Hz spans ~14 bins at 0.73 Hz; wider bands pin the frequency better as long as the line "
+        "background holds (183/193 Hz are 10 Hz apart).",
+    )
+    min_bins: int = param(7, "-", "Fewest bins a fit band may hold; fewer raise ValueError.")
+    prominence_db: float = param(
+        6.0, "dB",
+        "Automatic peak picking (when no search bands are given): minimum prominence of a peak of the "
+        "combined magnitude |H| (183/193 Hz dip ~9 dB).",
+    )
+    min_peak_distance_hz: float = param(3.0, "Hz", "Automatic peak picking: minimum distance between picked peaks.")
+    f_min_hz: float = param(
+        30.0, "Hz",
+        "Automatic peak picking: lower end of the search range, above the platform's ~22 Hz suspension "
+        "modes (Section 4.1).",
+    )
+    f_max_hz: float = param(
+        550.0, "Hz",
+        "Automatic peak picking: upper end of the search range, the multi-sine's 550 Hz (the tube's 8th "
+        "mode is at 500 Hz, Table 1).",
+    )
+    max_frequency_std_bins: float = param(
+        0.2, "-",
+        "Automatic peak picking: a fit whose formal frequency uncertainty exceeds this many bin spacings is "
+        "a noise peak and is dropped (trials: resonances 0.02-0.06 bins, noise peaks in low-coherence "
+        "regions ~0.5 bins).",
+    )
+    leakage_correction: bool = param(
+        True, "",
+        "Model the Hann window's smoothing of the lightly damped peaks (fit the expected Welch estimate of "
+        "a mode; needs the Welch settings); valid for random or dense excitation. false fits the bare mode "
+        "shape (use for exactly sampled FRFs).",
+    )
     def __post_init__(self) -> None:
         for name in ("half_width_hz", "prominence_db", "min_peak_distance_hz", "f_max_hz",
                      "max_frequency_std_bins"):

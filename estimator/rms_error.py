@@ -45,30 +45,27 @@ from estimator.transmissibility import SIDEBANDS, CasingTransfer, demodulation_w
 from meter.coriolis_modes import sensitivity_harmonic
 from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
+from paramdoc import documented, param, table
 
 #: Relative tolerance on the Hermitian symmetry of a cross-spectral matrix input.
 HERMITIAN_RTOL = 1e-9
 
 
+@documented
 @dataclass(frozen=True)
 class FineGridParams:
-    """Integration grid of Eq. 29.
+    """Integration grid of Eq. 29."""
 
-    Parameters
-    ----------
-    base_step_hz : float
-        Uniform step over the whole PSD range [Hz].
-    half_bandwidths : float
-        Half-width of the refined region around each resonance, in half-power half-widths zeta_i f_i [-].
-    points_per_half_bandwidth : float
-        Grid points per half-power half-width in the refined regions [-] (also per low-pass cut-off
-        around f3).
-    """
-
-    base_step_hz: float
-    half_bandwidths: float
-    points_per_half_bandwidth: float
-
+    base_step_hz: float = param(0.05, "Hz", "Uniform base step of the grid over the PSD's whole range.")
+    half_bandwidths: float = param(
+        50.0, "-",
+        "Half-width of the refined region around each resonance, in half-power half-widths zeta_i f_i.",
+    )
+    points_per_half_bandwidth: float = param(
+        10.0, "-",
+        "Grid points per half-power half-width in the refined regions (also per low-pass cut-off around "
+        "f3); 10 gives 8 mHz at 40 Hz, zeta = 0.002.",
+    )
     def __post_init__(self) -> None:
         for name in ("base_step_hz", "half_bandwidths", "points_per_half_bandwidth"):
             value = getattr(self, name)
@@ -76,26 +73,28 @@ class FineGridParams:
                 raise ValueError(f"{name} must be positive, got {value}")
 
 
+@documented
 @dataclass(frozen=True)
 class PhaseErrorParams:
-    """Parameters of the Eq. 29 evaluation.
+    """The RMS phase error of Eq. 29/33 (``[analysis.phase_error]``)."""
 
-    Parameters
-    ----------
-    drive_amplitude_m : float
-        Actuation amplitude |y_act| = A [m], held constant by the drive loop (Eq. 27).
-    sample_rate_hz : float
-        Sample rate of the digital demodulator [Hz] (the low-pass response is the digital one).
-    sidebands : {"both", "paper"}
-        Demodulation products counted (see module docstring).
-    grid : FineGridParams
-    """
-
-    drive_amplitude_m: float
-    sample_rate_hz: float
-    sidebands: str
-    grid: FineGridParams
-
+    drive_amplitude_m: float = param(
+        5.0e-6, "m",
+        "Actuation amplitude |y_act| = A of Eq. 27, held constant by the drive loop. Not published; kept "
+        "equal to the instrument's set-point [meter.drive] amplitude_m so that Eq. 29 and the simulated "
+        "meter agree (sigma_dphi scales as 1/A, the flow error likewise).",
+    )
+    sample_rate_hz: float = param(
+        24000.0, "Hz",
+        "Sample rate of the digital demodulator (Section 4.1: 24 kHz). The low-pass response of Eq. 28/29 "
+        "is the digital filter's, evaluated at this rate.",
+    )
+    sidebands: str = param(
+        "both", "",
+        'Demodulation products counted in Eq. 29: "both" = |L(nu - f3)|^2 + |L(nu + f3)|^2 (the linearised '
+        "demodulator), \"paper\" = |L(nu - f3)|^2 only (Eq. 28's F(nu) = L(nu - f3)).",
+    )
+    grid: FineGridParams = table(FineGridParams)
     def __post_init__(self) -> None:
         if not (np.isfinite(self.drive_amplitude_m) and self.drive_amplitude_m > 0):
             raise ValueError(f"drive_amplitude_m must be positive [m], got {self.drive_amplitude_m}")

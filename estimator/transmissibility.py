@@ -35,6 +35,7 @@ from scipy.sparse.csgraph import connected_components
 
 from meter.lowpass import LowPassParams, response
 from meter.modal import CASING_AXES, ModalModel
+from paramdoc import documented, param
 
 #: Output sets of :meth:`meter.modal.ModalModel.output_rows`.
 OUTPUT_SETS: tuple[str, ...] = ("act_cor", "sensors")
@@ -50,22 +51,17 @@ SIDEBANDS: tuple[str, ...] = ("both", "paper")
 EIGVEC_COND_LIMIT = 1e8
 
 
+@documented
 @dataclass(frozen=True)
 class FrequencyGridParams:
     """Log-spaced frequency grid of the transmissibility figures (Fig. 5, 6).
 
-    Parameters
-    ----------
-    f_min_hz, f_max_hz : float
-        Range [Hz], 0 < f_min < f_max.
-    n_points : int
-        Number of points (>= 2).
+    A 0.16 Hz wide peak at 40 Hz needs more than 10 000 points per 3 decades.
     """
 
-    f_min_hz: float
-    f_max_hz: float
-    n_points: int
-
+    f_min_hz: float = param(1.0, "Hz", "Lower end of the range, 0 < f_min < f_max.")
+    f_max_hz: float = param(1000.0, "Hz", "Upper end of the range.")
+    n_points: int = param(20000, "-", "Number of points (>= 2).")
     def __post_init__(self) -> None:
         if not (np.isfinite(self.f_min_hz) and self.f_min_hz > 0):
             raise ValueError(f"f_min_hz must be positive, got {self.f_min_hz}")

@@ -44,6 +44,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from paramdoc import documented, param
 
 #: One-third-octave bandwidth per centre frequency, B / fc = 2^(1/6) - 2^(-1/6) (base-2 bands).
 THIRD_OCTAVE_BANDWIDTH_PER_HZ = 2.0 ** (1.0 / 6.0) - 2.0 ** (-1.0 / 6.0)
@@ -180,31 +181,32 @@ def vc_acceleration_psd(name: str, f_hz, extend: bool = False) -> np.ndarray:
     return third_octave_velocity_to_psd(f, vc_velocity_rms(name, f, extend))
 
 
+@documented
 @dataclass(frozen=True)
 class VcSpectrumParams:
-    """How a VC curve becomes a 6-direction casing-acceleration PSD.
+    """How a VC curve becomes a six-direction casing-acceleration PSD (``bench model error --vc NAME``)."""
 
-    Parameters
-    ----------
-    f_min_hz, f_max_hz : float
-        Frequency range of the PSD [Hz].
-    df_hz : float
-        Grid step [Hz] (the curve is smooth; Eq. 29 refines near the resonances itself).
-    rotation_per_m : float
-        Rotational PSD = rotation_per_m^2 x translational PSD, i.e. an angular acceleration equal to the
-        translation divided by a length 1/rotation_per_m [1/m]; 0 gives no rotation. The VC curves are
-        translational limits only; floors rarely rotate enough to matter for a tube whose rotation
-        coupling is ~1 % of its translation coupling per metre.
-    extend : bool
-        Continue the curve beyond its defined range (see :func:`vc_velocity_rms`).
-    """
-
-    f_min_hz: float
-    f_max_hz: float
-    df_hz: float
-    rotation_per_m: float
-    extend: bool
-
+    f_min_hz: float = param(
+        1.0, "Hz",
+        "Lower end of the PSD's frequency range; the range covers the paper model's modes up to 525 Hz and "
+        "the multi-sine range (1-550 Hz).",
+    )
+    f_max_hz: float = param(1000.0, "Hz", "Upper end of the PSD's frequency range.")
+    df_hz: float = param(
+        0.5, "Hz", "Grid step of the PSD (the curves are smooth; Eq. 29 refines near the resonances itself)."
+    )
+    rotation_per_m: float = param(
+        0.0, "1/m",
+        "Rotational PSD = rotation_per_m^2 x translational PSD, i.e. an angular acceleration equal to the "
+        "translation divided by a length 1/rotation_per_m; 0 = no casing rotation. The VC curves are "
+        "translational limits only; floors rarely rotate enough to matter for a tube whose rotation "
+        "coupling is ~1 % of its translation coupling per metre.",
+    )
+    extend: bool = param(
+        True, "",
+        "Continue each curve beyond its defined range (constant velocity above 80 Hz, its low-frequency law "
+        "below the lower end; see vc_velocity_rms); needed because the drive mode (87 Hz) lies above 80 Hz.",
+    )
     def __post_init__(self) -> None:
         if not (np.isfinite(self.f_min_hz) and self.f_min_hz > 0):
             raise ValueError(f"f_min_hz must be positive, got {self.f_min_hz}")

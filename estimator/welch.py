@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import fft, signal
+from paramdoc import documented, param
 
 #: Window names accepted by :class:`WelchParams` (the paper's window only).
 WINDOWS: tuple[str, ...] = ("hann_symmetric",)
@@ -35,28 +36,33 @@ WINDOWS: tuple[str, ...] = ("hann_symmetric",)
 SEGMENT_CHUNK = 16
 
 
+@documented
 @dataclass(frozen=True)
 class WelchParams:
-    """Settings of the Welch estimator (Section 4.1: MATLAB ``pwelch``/``tfestimate``).
+    """Settings of the Welch estimator (Section 4.1: MATLAB ``pwelch``/``cpsd``/``tfestimate``).
 
-    Parameters
-    ----------
-    segment_length : int
-        Segment (window) length L [samples]; the paper's "24k-point" window.
-    overlap_fraction : float
-        Overlap of consecutive segments as a fraction of L, in [0, 1); ``noverlap = floor(fraction * L)``
-        samples (MATLAB's default is 50 %).
-    nfft : int
-        FFT length [samples], at least L (segments are zero-padded); the bin spacing is ``fs / nfft``.
-    window : str
-        Window name; only ``"hann_symmetric"`` (MATLAB ``hann(L)``).
+    Section 4.1: "a 24k-point symmetric Hanning window" on 60 s records at 24 kHz. The paper gives only
+    the window, so overlap and nfft are MATLAB's defaults.
     """
 
-    segment_length: int
-    overlap_fraction: float
-    nfft: int
-    window: str
-
+    segment_length: int = param(
+        24000, "samples", 'Segment (window) length L; the paper\'s "24k-point" window (1 s at 24 kHz).'
+    )
+    overlap_fraction: float = param(
+        0.5, "-",
+        "Overlap of consecutive segments as a fraction of L, in [0, 1); noverlap = floor(fraction * L) "
+        "samples (MATLAB default: 50 %).",
+    )
+    nfft: int = param(
+        32768, "samples",
+        "FFT length, at least L (segments are zero-padded); the bin spacing is fs / nfft. Reading: MATLAB's "
+        "default for a 24 000-point window, max(256, 2^nextpow2(L)) = 32 768 (0.732 Hz bins at 24 kHz; the "
+        "resolution, ~1 Hz, is set by the window). The other reading, bins of exactly 1 Hz, is nfft = 24000.",
+    )
+    window: str = param(
+        "hann_symmetric", "",
+        'Window name; only "hann_symmetric": MATLAB hann(L) = scipy.signal.windows.hann(L, sym=True).',
+    )
     def __post_init__(self) -> None:
         if not (isinstance(self.segment_length, int) and self.segment_length >= 2):
             raise ValueError(f"segment_length must be an integer >= 2, got {self.segment_length!r}")

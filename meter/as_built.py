@@ -24,34 +24,40 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from meter.modal import ModalModel
+from paramdoc import documented, param
 
 
+@documented
 @dataclass(frozen=True)
 class AsBuiltParams:
-    """How the virtual instrument differs from the nominal model (config ``[meter.as_built]``).
+    """The virtual hardware: how the built instrument differs from the nominal model (``[meter.as_built]``)."""
 
-    Parameters
-    ----------
-    natural_frequencies_hz : (n,) array
-        Natural frequencies f_i of the built instrument [Hz] (default: Table 1, "Experiment").
-    damping_ratios : (n,) array
-        Modal damping ratios zeta_i of the built instrument [-].
-    sensor_gain_mismatch : float
-        eps: s1 is read with gain 1 + eps/2, s2 with gain 1 - eps/2 [-].
-    crosstalk_act_m : (n,) array
-        Added to Gamma_s1 V and subtracted from Gamma_s2 V, i.e. to the y_act row (Eq. 18)
-        [m per unit modal amplitude].
-    crosstalk_cor_m : (n,) array
-        Added to both Gamma_s1 V and Gamma_s2 V, i.e. to the y_cor row (Eq. 19) [m per unit modal
-        amplitude].
-    """
-
-    natural_frequencies_hz: np.ndarray
-    damping_ratios: np.ndarray
-    sensor_gain_mismatch: float
-    crosstalk_act_m: np.ndarray
-    crosstalk_cor_m: np.ndarray
-
+    natural_frequencies_hz: np.ndarray = param(
+        [42.2, 61.1, 88.3, 183.0, 193.0, 238.0, 335.0, 500.0], "Hz",
+        'Natural frequencies f_i of the built instrument, modes 1-8: Table 1, "Experiment" column.',
+    )
+    damping_ratios: np.ndarray = param(
+        [0.002, 0.002, 0.002, 0.002, 0.002, 0.002, 0.002, 0.002], "-",
+        "Modal damping ratios zeta_i of the built instrument: not published; the nominal reading (0.002, "
+        "[model.paper]) for every mode.",
+    )
+    sensor_gain_mismatch: float = param(
+        0.015, "-",
+        "Sensor gain mismatch eps: s1 is read with gain 1 + eps/2, s2 with gain 1 - eps/2. Not published; "
+        "1.5 % makes y_act show the Coriolis modes (42 and 183 Hz), as Fig. 9 does.",
+    )
+    crosstalk_act_m: np.ndarray = param(
+        [0.0, 1.0, 0.0, 0.0, 0.3, 0.3, 0.0, 0.0], "m per unit modal amplitude",
+        "In-plane crosstalk into y_act, per mode 1-8: added to Gamma_s1 V and subtracted from Gamma_s2 V, "
+        "i.e. to the y_act row (Eq. 18). Reading of Fig. 9 (y_act shows the in-plane mode at 61 Hz): mode 2 "
+        "about as visible as the Coriolis mode is through the gain mismatch (eps/2 * 154.47 = 1.16); modes "
+        "5, 6 weaker.",
+    )
+    crosstalk_cor_m: np.ndarray = param(
+        [0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "m per unit modal amplitude",
+        "Common in-plane crosstalk into y_cor, per mode 1-8: added to both Gamma_s1 V and Gamma_s2 V, i.e. "
+        "to the y_cor row (Eq. 19). Reading of Fig. 9's 61 Hz pole-zero pair in y_cor: a small mode-2 term.",
+    )
     def __post_init__(self) -> None:
         f = np.asarray(self.natural_frequencies_hz, dtype=float)
         if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
@@ -106,22 +112,25 @@ def as_built_model(nominal: ModalModel, params: AsBuiltParams) -> ModalModel:
     )
 
 
+@documented
 @dataclass(frozen=True)
 class SensorNoiseParams:
-    """Electronic noise of the two optical displacement sensors (config ``[meter.sensors]``).
+    """Electronic noise of the two optical displacement sensors, white and independent (``[meter.sensors]``).
 
-    Parameters
-    ----------
-    noise_asd_m_per_rthz : float
-        One-sided amplitude spectral density of each sensor's white noise [m/sqrt(Hz)]; the RMS at
-        sample rate fs is this times sqrt(fs/2). Zero switches the noise off.
-    seed : int
-        Seed of the noise generator (s1 and s2 are independent).
+    The demodulator's phase noise is sigma^2 = 4 N B / A^2 (N the ASD squared, B the low-pass's noise
+    bandwidth, A = |y_act|).
     """
 
-    noise_asd_m_per_rthz: float
-    seed: int
-
+    noise_asd_m_per_rthz: float = param(
+        3.9e-10, "m/sqrt(Hz)",
+        "One-sided amplitude spectral density of each sensor's white noise; RMS = this * sqrt(fs/2) "
+        "(0.04 um at 24 kHz); zero switches the noise off. Not published. Set from Table 2: experiment 1 "
+        "sits at the noise floor. The paper has model = 0.2045 of measured there, but its experiment 2 is "
+        "then only just within 10 % (1.831 vs 2.037); the floor is set a little lower, so that Eq. 29 on "
+        "the bench's experiment 1 (1.1e-4 rad) is 0.3 of the measured value: noise floor = "
+        "sqrt(1/0.3^2 - 1) = 3.18 x 1.1e-4 = 3.6e-4 rad.",
+    )
+    seed: int = param(7301, "-", "Seed of the noise generator (s1 and s2 are independent).")
     def __post_init__(self) -> None:
         if not (np.isfinite(self.noise_asd_m_per_rthz) and self.noise_asd_m_per_rthz >= 0):
             raise ValueError(f"noise_asd_m_per_rthz must be >= 0, got {self.noise_asd_m_per_rthz}")

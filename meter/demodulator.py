@@ -21,20 +21,17 @@ import numpy as np
 from scipy import signal
 
 from meter.lowpass import LowPassParams, design_sos
+from paramdoc import documented, param
 
 
+@documented
 @dataclass(frozen=True)
 class DemodulatorParams:
-    """Demodulator output (config ``[meter.demodulator]``).
+    """Phase demodulator output (config ``[meter.demodulator]``); the low-pass filter is ``[meter.lowpass]``."""
 
-    Parameters
-    ----------
-    output_decimation : int
-        Keep every this-th Delta-phi sample (absolute sample index a multiple of it) [-]; 1 keeps all.
-    """
-
-    output_decimation: int
-
+    output_decimation: int = param(
+        1, "-", "Keep every this-th Delta-phi sample (absolute sample index a multiple of it); 1 keeps all."
+    )
     def __post_init__(self) -> None:
         d = self.output_decimation
         if not (isinstance(d, int) and not isinstance(d, bool) and d >= 1):

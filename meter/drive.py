@@ -36,6 +36,7 @@ import numpy as np
 from scipy import optimize, signal
 
 from meter.modal import ModalModel
+from paramdoc import documented, param
 
 #: The PLL holds its frequency while the measured amplitude is below this fraction of the set-point
 #: (at start-up from rest the phase of a vanishing oscillation is meaningless).
@@ -49,43 +50,43 @@ RESONANCE_SEARCH_HALF_WIDTH = 0.05
 MAX_BANDWIDTH_FRACTION_OF_UPDATE_RATE = 0.1
 
 
+@documented
 @dataclass(frozen=True)
 class DriveParams:
-    """Drive-loop parameters (config ``[meter.drive]``).
+    """Drive loop (config ``[meter.drive]``): PLL on the actuation mode (mode 3) and amplitude control (Eq. 27)."""
 
-    Parameters
-    ----------
-    amplitude_m : float
-        Set-point of the actuation displacement amplitude |y_act| [m] (Eq. 27; not published).
-    control_period_samples : int
-        Samples per control period; both loops update once per period [-].
-    pll_bandwidth_hz : float
-        f_bw of the PLL: its closed loop has a critically damped pole pair at 2 pi f_bw [Hz].
-    amplitude_bandwidth_hz : float
-        f_bw of the amplitude loop, likewise [Hz].
-    max_moment_factor : float
-        Actuator limit: G never exceeds this times the model's steady-state moment [-].
-    lock_phase_tolerance_rad : float
-        The drive reports ``locked`` when |phase error| is below this [rad] ...
-    lock_amplitude_tolerance : float
-        ... and | |y_act| / set-point - 1 | is below this [-].
-    settle_time_s : float
-        Time after start after which the instrument's outputs count as valid [s].
-    start_in_steady_state : bool
-        True: the tube starts on its steady-state oscillation at the start frequency (a meter that has
-        been running); False: from rest.
-    """
-
-    amplitude_m: float
-    control_period_samples: int
-    pll_bandwidth_hz: float
-    amplitude_bandwidth_hz: float
-    max_moment_factor: float
-    lock_phase_tolerance_rad: float
-    lock_amplitude_tolerance: float
-    settle_time_s: float
-    start_in_steady_state: bool
-
+    amplitude_m: float = param(
+        5.0e-6, "m",
+        "Set-point of the actuation displacement amplitude |y_act| (Eq. 27). Not published; a few um is "
+        "typical of small optical-readout meters.",
+    )
+    control_period_samples: int = param(
+        1200, "-",
+        "Samples per control period; both loops update once per period, aligned to the absolute sample "
+        "index (1200 = 50 ms at 24 kHz: a 20 Hz update, ten times the loop bandwidths).",
+    )
+    pll_bandwidth_hz: float = param(
+        1.0, "Hz", "PLL bandwidth f_bw: the closed loop has a critically damped pole pair at 2 pi f_bw."
+    )
+    amplitude_bandwidth_hz: float = param(0.5, "Hz", "Amplitude-loop bandwidth f_bw, likewise.")
+    max_moment_factor: float = param(
+        5.0, "-", "Actuator limit: the drive moment G never exceeds this times the model's steady-state moment."
+    )
+    lock_phase_tolerance_rad: float = param(
+        0.02, "rad",
+        "The drive reports locked when |phase error| is below this (sensor noise alone scatters the "
+        "per-period phase by ~3e-3 rad) and ...",
+    )
+    lock_amplitude_tolerance: float = param(0.01, "-", "... | |y_act| / set-point - 1 | is below this.")
+    settle_time_s: float = param(
+        1.0, "s", "Outputs count as valid (InstrumentBlock.settled) from this time after start on."
+    )
+    start_in_steady_state: bool = param(
+        True, "",
+        "true: the tube starts on its steady-state oscillation at the start frequency, as a meter that has "
+        "been running before the record starts; false: from rest (both loops then lock within ~2 s, also "
+        "from a start 1.3 Hz off the resonance).",
+    )
     def __post_init__(self) -> None:
         for name in (
             "amplitude_m",

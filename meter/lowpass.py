@@ -13,32 +13,32 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
+from paramdoc import documented, param
 
 FILTER_KINDS = ("butter", "bessel", "cheby1")
 
 
+@documented
 @dataclass(frozen=True)
 class LowPassParams:
-    """Low-pass filter of the phase demodulator.
+    """Low-pass filter of the phase demodulator (Eq. 21-24), also F(nu) of Eq. 28 and Eq. 29.
 
-    Parameters
-    ----------
-    kind : str
-        ``"butter"``, ``"bessel"`` or ``"cheby1"``.
-    order : int
-        Filter order (1-8).
-    cutoff_hz : float
-        Cut-off frequency f_c [Hz] (-3 dB for Butterworth/Bessel, ripple edge for Chebyshev). The
-        equivalent band-pass F(nu) of Eq. 28 around f3 has a bandwidth of 2 f_c.
-    ripple_db : float
-        Pass-band ripple [dB], used by ``cheby1`` only.
+    Reading of the paper's "10 Hz band-pass around omega_3" (Fig. 6): the band-pass is 10 Hz wide in total,
+    so with Eq. 28 ("bandwidth two times the cut-off") the low-pass cut-off is 5 Hz. The order is not
+    published. Order 3: with order 2 the first Coriolis resonance (0.17 Hz wide at zeta = 0.002) carries
+    ~70 % of Eq. 29's variance, and a 60 s record then measures the RMS error only to ~9 % (one standard
+    deviation: too few independent samples of so narrow a band), against the paper's 1-10 % agreement;
+    with order 3 the band around f3 dominates (~94 %) and the same record gives ~2 %.
     """
 
-    kind: str
-    order: int
-    cutoff_hz: float
-    ripple_db: float
-
+    kind: str = param("butter", "", 'Filter family: "butter", "bessel" or "cheby1".')
+    order: int = param(3, "-", "Filter order (1-8).")
+    cutoff_hz: float = param(
+        5.0, "Hz",
+        "Cut-off frequency f_c (-3 dB for Butterworth/Bessel, ripple edge for Chebyshev). The equivalent "
+        "band-pass F(nu) of Eq. 28 around f3 has a bandwidth of 2 f_c.",
+    )
+    ripple_db: float = param(0.5, "dB", "Pass-band ripple, used by cheby1 only.")
     def __post_init__(self) -> None:
         if self.kind not in FILTER_KINDS:
             raise ValueError(f"low-pass kind must be one of {FILTER_KINDS}, got {self.kind!r}")

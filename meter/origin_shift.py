@@ -15,24 +15,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from meter.modal import CASING_AXES, ModalModel
+from paramdoc import documented, param
 
 
+@documented
 @dataclass(frozen=True)
 class OriginSweepParams:
-    """Range of the origin sweep of Fig. 11b.
+    """Range of the origin sweep of Fig. 11b (the paper's crossing: z/h ~ 0.4)."""
 
-    Parameters
-    ----------
-    z_over_h_min, z_over_h_max : float
-        Sweep range of the origin height z, in units of the window height h [-].
-    n_points : int
-        Number of sweep points (>= 2).
-    """
-
-    z_over_h_min: float
-    z_over_h_max: float
-    n_points: int
-
+    z_over_h_min: float = param(0.0, "-", "Lowest origin height z of the sweep, in units of the window height h.")
+    z_over_h_max: float = param(1.0, "-", "Highest origin height z of the sweep, in units of h.")
+    n_points: int = param(101, "-", "Number of sweep points (>= 2).")
     def __post_init__(self) -> None:
         for name in ("z_over_h_min", "z_over_h_max"):
             if not np.isfinite(getattr(self, name)):

@@ -21,29 +21,30 @@ import numpy as np
 
 from meter import paper_data
 from meter.modal import ModalModel
+from paramdoc import documented, param
 
 
+@documented
 @dataclass(frozen=True)
 class PaperModelParams:
-    """Parameters of the paper's reduced model.
+    """Parameters of the paper's reduced 8-mode model (Table 1, Eq. 11, 18, 19, 26)."""
 
-    Parameters
-    ----------
-    damping_ratio : float
-        Modal damping ratio zeta of every mode [-].
-    flow_unit_kg_s : float
-        The mass flow that Eq. 11's matrix is per [kg/s] (default reading: 1 g/h).
-    actuator_distance_m : float
-        r_M of Eq. 6, distance between the two actuator elements [m].
-    window_height_m : float
-        Height h of the tube window above the casing origin (Fig. 11a) [m].
-    """
-
-    damping_ratio: float
-    flow_unit_kg_s: float
-    actuator_distance_m: float
-    window_height_m: float
-
+    damping_ratio: float = param(
+        0.002, "-",
+        "Modal damping ratio zeta of every mode (not published; 0.002 gives a 0.16 Hz half-power band at 40 Hz).",
+    )
+    flow_unit_kg_s: float = param(
+        2.7777777777777776e-07, "kg/s",
+        "The mass flow that Eq. 11's matrix is per; the paper does not say which. Reading: per g/h = "
+        "1e-3 kg / 3600 s.",
+    )
+    actuator_distance_m: float = param(
+        0.02, "m", "r_M of Eq. 6: distance between the two actuator elements, colocated with the sensors."
+    )
+    window_height_m: float = param(
+        0.025, "m",
+        "Height h of the tube window above the casing origin (Fig. 11a), to express origin shifts as z/h.",
+    )
     def __post_init__(self) -> None:
         if not 0.0 <= self.damping_ratio < 1.0:
             raise ValueError(f"damping_ratio must lie in [0, 1), got {self.damping_ratio}")

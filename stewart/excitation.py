@@ -23,6 +23,7 @@ import numpy as np
 from scipy import fft, signal
 
 from stewart.params import CARTESIAN_AXES, check_scalar, frozen_array
+from paramdoc import documented, param, table
 
 PHASE_KINDS: tuple[str, ...] = ("schroeder", "random")
 #: Energy fraction of the impulse response left out of :func:`noise_gain` (its slowest pole's tail).
@@ -51,38 +52,37 @@ def _check_n(n) -> int:
 
 
 # ----------------------------------------------------------------------------------------- multi-sine
+@documented
 @dataclass(frozen=True)
 class MultiSineParams:
-    """Multi-sine excitation (Sections 4.2.2, 4.3: "a multi-sine signal ... between 1 and 550 Hz").
+    """Multi-sine of Sections 4.2.2 and 4.3 ("a multi-sine signal ... between 1 and 550 Hz").
 
-    Parameters
-    ----------
-    f_min_hz, f_max_hz : float
-        Lowest and highest line [Hz].
-    line_spacing_hz : float
-        Line spacing [Hz], a multiple of 1/period_s.
-    period_s : float
-        Period [s].
-    phase_kind : str
-        ``"schroeder"`` (low crest factor, the same phase law in every direction) or ``"random"``
-        (independent uniform phases per direction and line).
-    rephase_every_period : bool
-        Draw new random phases for every period (seeded by period index); with ``"random"`` only.
-    seed : int
-        Phase seed.
-    rms_levels : (6,) array
-        RMS of the command per Cartesian direction [N, N, N, N m, N m, N m] (before ``line_transform``).
+    Default: lines from 1 to 550 Hz every 1 Hz, period 1 s (one Welch segment).
     """
 
-    f_min_hz: float
-    f_max_hz: float
-    line_spacing_hz: float
-    period_s: float
-    phase_kind: str
-    rephase_every_period: bool
-    seed: int
-    rms_levels: np.ndarray
-
+    f_min_hz: float = param(1.0, "Hz", "Lowest line.")
+    f_max_hz: float = param(550.0, "Hz", "Highest line.")
+    line_spacing_hz: float = param(1.0, "Hz", "Line spacing, a multiple of 1/period_s.")
+    period_s: float = param(1.0, "s", "Period; period_s * fs must be an integer number of samples.")
+    phase_kind: str = param(
+        "random", "",
+        '"random": independent uniform phases per direction and line (directions uncorrelated in time, '
+        'crest factor ~3.5); "schroeder": Schroeder\'s low-crest-factor phases (~1.5-1.7), the same law in '
+        "every direction, so directions are then fully coherent at every line.",
+    )
+    rephase_every_period: bool = param(
+        True, "",
+        'New random phases every period (seeded by period index; with "random" only): over many periods '
+        "the six directions are then uncorrelated at every line too (a full-rank 6x6 cross-spectrum); "
+        "false keeps the signal periodic.",
+    )
+    seed: int = param(1, "-", "Phase seed.")
+    rms_levels: np.ndarray = param(
+        [0.6, 0.6, 0.6, 0.1, 0.1, 0.1], "N, N, N, N m, N m, N m",
+        "RMS of the force/moment command per Cartesian direction, before any spectral shaping transform "
+        "(line_transform). 0.6 N on the 12 kg platform gives ~0.05 m/s^2 RMS at the casing, the size of "
+        "Table 2's experiment 4 (0.0527 m/s^2); 0.1 N m gives ~0.3 rad/s^2.",
+    )
     def __post_init__(self) -> None:
         for name in ("f_min_hz", "f_max_hz", "line_spacing_hz", "period_s"):
             object.__setattr__(self, name, check_scalar(f"multisine.{name}", getattr(self, name), positive=True))
@@ -231,30 +231,17 @@ class MultiSine:
 
 
 # ------------------------------------------------------------------------------ band-limited random
+@documented
 @dataclass(frozen=True)
 class BandLimitedRandomParams:
-    """Random excitation in one direction only (Section 4.2.1).
+    """Random excitation in one direction only (Section 4.2.1): Gaussian noise band-passed to the band."""
 
-    Parameters
-    ----------
-    f_low_hz, f_high_hz : float
-        Band edges of the Butterworth band-pass [Hz].
-    order : int
-        Butterworth order per edge [-].
-    direction : str
-        One of :data:`stewart.params.CARTESIAN_AXES`.
-    rms_level : float
-        RMS of the command [N or N m].
-    seed : int
-    """
-
-    f_low_hz: float
-    f_high_hz: float
-    order: int
-    direction: str
-    rms_level: float
-    seed: int
-
+    f_low_hz: float = param(1.0, "Hz", "Lower band edge of the Butterworth band-pass.")
+    f_high_hz: float = param(550.0, "Hz", "Upper band edge of the Butterworth band-pass.")
+    order: int = param(4, "-", "Butterworth band-pass order (per edge).")
+    direction: str = param("y", "", "One of x, y, z, theta_x, theta_y, theta_z (stewart.params.CARTESIAN_AXES).")
+    rms_level: float = param(0.6, "N or N m", "RMS of the force/moment command.")
+    seed: int = param(2, "-", "Noise seed.")
     def __post_init__(self) -> None:
         for name in ("f_low_hz", "f_high_hz"):
             object.__setattr__(self, name, check_scalar(f"random.{name}", getattr(self, name), positive=True))
@@ -321,27 +308,34 @@ class BandLimitedRandom:
 
 
 # ---------------------------------------------------------------------------------- floor vibration
+@documented
 @dataclass(frozen=True)
 class FloorVibrationParams:
-    """Stationary Gaussian floor acceleration with a one-sided PSD per direction.
+    """Floor vibration entering through the legs: stationary Gaussian noise per direction with a one-sided PSD.
 
-    Parameters
-    ----------
-    seed : int
-    numtaps : int
-        Length of the FIR shaping filter (odd); its resolution is about 2 fs / numtaps.
-    f_hz : (nf,) array
-        Increasing positive breakpoints [Hz]; the PSD is interpolated log-log between them (linearly
-        where a value is 0) and is zero outside [f_hz[0], f_hz[-1]].
-    psd : (6, nf) array
-        One-sided PSD per direction at ``f_hz`` [(m/s^2)^2/Hz for x, y, z; (rad/s^2)^2/Hz for rotations].
+    The PSD is interpolated log-log between the points (linearly where a value is 0) and is zero outside
+    them. The default is illustrative, not from the paper: translations follow VC-C (12.5 um/s RMS per
+    1/3 octave) up to 80 Hz, PSD = (2 pi f)^2 v^2 / (0.2316 f), then roll off; rotations are 1e-2 of that
+    per rad^2/m^2.
     """
 
-    seed: int
-    numtaps: int
-    f_hz: np.ndarray
-    psd: np.ndarray
-
+    seed: int = param(3, "-", "Noise seed.")
+    numtaps: int = param(
+        8191, "-", "Length of the FIR shaping filter (odd); its resolution is about 2 fs / numtaps."
+    )
+    f_hz: np.ndarray = param([1.0, 10.0, 80.0, 200.0, 550.0], "Hz", "Increasing positive PSD breakpoints.")
+    psd: np.ndarray = param(
+        [
+            [2.66e-8, 2.66e-7, 2.13e-6, 2.13e-6, 1.0e-7],
+            [2.66e-8, 2.66e-7, 2.13e-6, 2.13e-6, 1.0e-7],
+            [2.66e-8, 2.66e-7, 2.13e-6, 2.13e-6, 1.0e-7],
+            [2.66e-10, 2.66e-9, 2.13e-8, 2.13e-8, 1.0e-9],
+            [2.66e-10, 2.66e-9, 2.13e-8, 2.13e-8, 1.0e-9],
+            [2.66e-10, 2.66e-9, 2.13e-8, 2.13e-8, 1.0e-9],
+        ],
+        "(m/s^2)^2/Hz for x, y, z; (rad/s^2)^2/Hz for theta_x, theta_y, theta_z",
+        "One-sided PSD per direction (rows x, y, z, theta_x, theta_y, theta_z) at f_hz.",
+    )
     def __post_init__(self) -> None:
         _check_int("floor.seed", self.seed)
         _check_int("floor.numtaps", self.numtaps, 3)
@@ -428,14 +422,14 @@ class FloorVibration:
         return out
 
 
+@documented
 @dataclass(frozen=True)
 class ExcitationParams:
-    """The ``[excitation]`` section: multi-sine, single-direction random and floor vibration."""
+    """The excitation signals of Sections 4.2-4.3 (``[excitation]``): multi-sine, single-direction random, floor."""
 
-    multisine: MultiSineParams
-    random: BandLimitedRandomParams
-    floor: FloorVibrationParams
-
+    multisine: MultiSineParams = table(MultiSineParams)
+    random: BandLimitedRandomParams = table(BandLimitedRandomParams)
+    floor: FloorVibrationParams = table(FloorVibrationParams)
     def __post_init__(self) -> None:
         for name, cls in (("multisine", MultiSineParams), ("random", BandLimitedRandomParams),
                           ("floor", FloorVibrationParams)):

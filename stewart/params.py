@@ -1,7 +1,7 @@
 """Parameters of the virtual Stewart platform (Section 4.1), one frozen dataclass per component.
 
-The defaults live in ``bench/defaults/stewart.toml`` (section ``[platform]``); nothing here has a default
-value. Every array is converted, checked and made read-only in ``__post_init__``; a bad value raises
+Each field carries its default, unit and documentation (:func:`paramdoc.param`); the bench's
+``[platform]`` section is generated from them. Every array is converted, checked and made read-only in ``__post_init__``; a bad value raises
 ``ValueError`` naming the field.
 
 Frames and coordinates (used throughout :mod:`stewart`):
@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from paramdoc import documented, param, table
 
 #: Names of the six Cartesian platform coordinates (Eq. 30), translations then rotations.
 CARTESIAN_AXES: tuple[str, ...] = ("x", "y", "z", "theta_x", "theta_y", "theta_z")
@@ -62,6 +63,7 @@ def check_scalar(name: str, value, *, positive: bool = False, nonneg: bool = Fal
     return v
 
 
+@documented
 @dataclass(frozen=True)
 class LegParams:
     """Geometry and suspension of the six legs (a 6-6 Stewart layout with joints on two circles).
@@ -72,29 +74,35 @@ class LegParams:
     frame). Angles are measured from the +x axis towards +y. Each leg is an axial spring-damper with a
     voice coil in parallel; its elongation q_i is positive when the leg gets longer.
 
-    Parameters
-    ----------
-    base_radius_m, top_radius_m : float
-        Radii of the base and top joint circles [m].
-    base_angles_deg, top_angles_deg : (6,) arrays
-        Angular positions of the joints [deg].
-    base_height_m, top_height_m : float
-        z of the base joints (floor frame) and of the top joints (platform frame), relative to P [m].
-    stiffness_n_m : (6,) array
-        Axial stiffness k_i of each leg [N/m].
-    damping_n_s_m : (6,) array
-        Axial viscous damping c_i of each leg [N s/m].
+    Default layout: the classic 6-6 layout, joints in pairs on two circles. Base pairs centred at
+    90/210/330 deg, top pairs at 30/150/270 deg, each pair +-5 deg: the layout is mirror-symmetric about
+    the y-z plane, so (y, z, theta_x) decouple from (x, theta_y, theta_z) exactly. P is the elastic centre
+    of this layout (translation and rotation stiffness uncoupled about P). Resulting undamped modes
+    (stewart.geometry.suspension_modes): 20.03, 20.13, 20.65, 20.90, 24.13, 24.56 Hz (mixed y/theta_x and
+    x/theta_y pairs near 20-21 Hz, z at 24.1 Hz, theta_z at 24.6 Hz). With axial legs on two circles, z and
+    theta_z cannot be brought lower relative to the rest: about 1.19 in frequency is the smallest spread
+    such a layout allows with a rigid body's inertia.
     """
 
-    base_radius_m: float
-    top_radius_m: float
-    base_angles_deg: np.ndarray
-    top_angles_deg: np.ndarray
-    base_height_m: float
-    top_height_m: float
-    stiffness_n_m: np.ndarray
-    damping_n_s_m: np.ndarray
-
+    base_radius_m: float = param(0.20, "m", "Radius of the base joint circle.")
+    top_radius_m: float = param(0.22, "m", "Radius of the top joint circle.")
+    base_angles_deg: np.ndarray = param(
+        [85.0, 95.0, 205.0, 215.0, 325.0, 335.0], "deg", "Angular positions of the base joints, from +x."
+    )
+    top_angles_deg: np.ndarray = param(
+        [35.0, 145.0, 155.0, 265.0, 275.0, 25.0], "deg", "Angular positions of the top joints, from +x."
+    )
+    base_height_m: float = param(-0.055, "m", "z of the base joints (floor frame) relative to P.")
+    top_height_m: float = param(0.095, "m", "z of the top joints (platform frame) relative to P.")
+    stiffness_n_m: np.ndarray = param(
+        [111000.0, 111000.0, 111000.0, 111000.0, 111000.0, 111000.0], "N/m",
+        "Axial stiffness k_i of each leg (legs 0.233 m long, 49.9 deg from vertical).",
+    )
+    damping_n_s_m: np.ndarray = param(
+        [50.0, 50.0, 50.0, 50.0, 50.0, 50.0], "N s/m",
+        "Axial viscous damping c_i of each leg; proportional to stiffness, giving modal damping ratios "
+        "zeta = c omega / (2 k) = 0.029-0.035: lightly damped, so the resonances show in a0 (Fig. 10).",
+    )
     def __post_init__(self) -> None:
         for name in ("base_radius_m", "top_radius_m"):
             object.__setattr__(self, name, check_scalar(f"legs.{name}", getattr(self, name), positive=True))
@@ -110,6 +118,7 @@ class LegParams:
         )
 
 
+@documented
 @dataclass(frozen=True)
 class CoilParams:
     """The six voice-coil actuators, one in parallel with each leg.
@@ -117,18 +126,14 @@ class CoilParams:
     The force of coil i is ``gain_n_per_a * current_i``; the current follows its command through a
     first-order lag with time constant L/R (``time_constant_s``), or instantly when it is 0 (an ideal
     current amplifier). The command is computed with the same gain, so the gain only sets the current.
-
-    Parameters
-    ----------
-    gain_n_per_a : float
-        Motor constant [N/A].
-    time_constant_s : float
-        Electrical time constant L/R of the coil current [s]; 0 means no electrical dynamics.
     """
 
-    gain_n_per_a: float
-    time_constant_s: float
-
+    gain_n_per_a: float = param(20.0, "N/A", "Voice-coil motor constant (not published).")
+    time_constant_s: float = param(
+        0.0, "s",
+        "Electrical time constant L/R of the coil current; 0 = ideal current amplifier (no electrical "
+        "dynamics). A voltage-driven coil with L = 2 mH, R = 4 Ohm would be 5e-4 s (pole at 318 Hz).",
+    )
     def __post_init__(self) -> None:
         object.__setattr__(self, "gain_n_per_a", check_scalar("coil.gain_n_per_a", self.gain_n_per_a, positive=True))
         object.__setattr__(
@@ -136,30 +141,29 @@ class CoilParams:
         )
 
 
+@documented
 @dataclass(frozen=True)
 class AccelerometerParams:
     """Six single-axis accelerometers colocated with the coils, read by a 24-bit DAQ (NI 4472).
 
-    Parameters
-    ----------
-    sensitivity_v_per_m_s2 : float
-        Sensitivity of accelerometer plus charge amplifier at the DAQ input [V per m/s^2].
-    noise_asd_m_s2_rthz : float
-        One-sided amplitude spectral density of the white input-referred noise [m/s^2/sqrt(Hz)].
-    range_v : float
-        DAQ input range +-range_v [V]; readings are clipped there.
-    bits : int
-        ADC resolution [bit]; the quantisation step is 2 range_v / 2^bits.
-    seed : int
-        Seed of the noise generator.
+    Endevco 7703A-1000 (a charge accelerometer; the model suffix is its nominal charge sensitivity,
+    ~1000 pC/g, not verified here) through a charge amplifier at 1 mV/pC: 1 V/g = 0.10197 V per m/s^2.
+    With the NI 4472's +-10 V this gives a +-98 m/s^2 full scale.
     """
 
-    sensitivity_v_per_m_s2: float
-    noise_asd_m_s2_rthz: float
-    range_v: float
-    bits: int
-    seed: int
-
+    sensitivity_v_per_m_s2: float = param(
+        0.10197, "V/(m/s^2)", "Sensitivity of accelerometer plus charge amplifier at the DAQ input."
+    )
+    noise_asd_m_s2_rthz: float = param(
+        3.0e-6, "m/s^2/sqrt(Hz)",
+        "Input-referred white noise, one-sided amplitude spectral density (3e-6 ~ 0.3 ug/sqrt(Hz); not published).",
+    )
+    range_v: float = param(10.0, "V", "DAQ input range +-range_v (NI 4472: +-10 V); readings are clipped there.")
+    bits: int = param(
+        24, "bit",
+        "ADC resolution (NI 4472: 24 bit); the quantisation step is 2 range_v / 2^bits (1.19 uV = 1.17e-5 m/s^2).",
+    )
+    seed: int = param(4472, "-", "Seed of the noise generator.")
     def __post_init__(self) -> None:
         object.__setattr__(
             self,
@@ -178,38 +182,47 @@ class AccelerometerParams:
             raise ValueError(f"accelerometer.seed must be a non-negative integer, got {self.seed!r}")
 
 
+@documented
 @dataclass(frozen=True)
 class PlatformParams:
-    """The 6-DOF platform: rigid body, legs, coils, accelerometers (Section 4.1, Fig. 7).
+    """The virtual 6-DOF Stewart shaker platform of Section 4.1 (Fig. 7): rigid body, legs, coils, sensors.
 
-    Parameters
-    ----------
-    backend : str
-        ``"linear"`` (6-DOF small-motion model, :class:`stewart.linear.LinearPlatform`) or ``"pymunk"``
-        (nonlinear planar y-z model, :class:`stewart.planar.PymunkPlanarPlatform`).
-    mass_kg : float
-        Mass of the moving platform including the meter's casing [kg].
-    com_m : (3,) array
-        Centre of mass C in the platform frame (relative to P) [m].
-    inertia_kg_m2 : (3, 3) array
-        Inertia tensor about C in platform axes [kg m^2]; symmetric, positive definite, and its
-        principal moments obey the triangle inequality (I1 <= I2 + I3), as any rigid body's do.
-    meter_origin_m : (3,) array
-        The meter's casing origin O (where ``a0`` is imposed, Fig. 11a) in the platform frame [m].
-    legs : LegParams
-    coil : CoilParams
-    accelerometer : AccelerometerParams
+    SI units: m, kg, s, N, rad; angles of the layout in degrees; frequencies in Hz. Frames: Cartesian
+    x = {x, y, z, theta_x, theta_y, theta_z} (Eq. 30) of the platform centre P; top joints in the platform
+    frame, base joints in the floor frame, both relative to P (at rest).
     """
 
-    backend: str
-    mass_kg: float
-    com_m: np.ndarray
-    inertia_kg_m2: np.ndarray
-    meter_origin_m: np.ndarray
-    legs: LegParams
-    coil: CoilParams
-    accelerometer: AccelerometerParams
-
+    backend: str = param(
+        "linear", "",
+        '"linear": 6-DOF small-motion model, exact ZOH (stewart.linear.LinearPlatform); "pymunk": nonlinear '
+        "planar (y, z, theta_x) model (stewart.planar.PymunkPlanarPlatform).",
+    )
+    mass_kg: float = param(
+        12.0, "kg",
+        "Moving mass: platform plus the meter's casing (not published; a 12 kg plate-and-meter assembly).",
+    )
+    com_m: np.ndarray = param(
+        [0.0, 0.0, 0.005], "m",
+        "Centre of mass C relative to P, platform frame: 5 mm above P, so y and theta_x (x and theta_y) "
+        'couple into mixed modes, as the paper saw ("the platform is not only rotating, but also '
+        'translating in y", Sec. 4.2.1).',
+    )
+    inertia_kg_m2: np.ndarray = param(
+        [[0.30, 0.0, 0.0], [0.0, 0.29, 0.0], [0.0, 0.0, 0.585]], "kg m^2",
+        "Inertia tensor about the centre of mass, platform axes; symmetric, positive definite, and its "
+        "principal moments obey the triangle inequality (I1 <= I2 + I3), as any rigid body's do. Chosen "
+        'with the legs so that all six suspension modes lie near 22 Hz (Sec. 4.1: "about 22 Hz in all '
+        'directions"); Ixx != Iyy splits the otherwise degenerate pairs, Izz is just under Ixx + Iyy (a '
+        "flat body: the bound of any rigid body).",
+    )
+    meter_origin_m: np.ndarray = param(
+        [0.0, 0.0, 0.05], "m",
+        "The meter's casing origin O (Fig. 11a, where a0 is imposed) relative to P, platform frame: above "
+        "P, so a rotation about x also moves O in y.",
+    )
+    legs: LegParams = table(LegParams)
+    coil: CoilParams = table(CoilParams)
+    accelerometer: AccelerometerParams = table(AccelerometerParams)
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise ValueError(f"platform.backend must be one of {BACKENDS}, got {self.backend!r}")

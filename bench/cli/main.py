@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from bench.config import ConfigError, dumps, load_config
+from bench.config import ConfigError, load_config, render
 from bench.runs.models import MODEL_NAMES, nominal_model
 
 EXIT_USAGE = 2
@@ -42,8 +42,8 @@ def config() -> None:
 @config.command("show")
 @config_option
 def config_show(config_path: Path | None) -> None:
-    """Print the effective config as TOML (defaults merged with --config)."""
-    click.echo(dumps(load_config(config_path)), nl=False)
+    """Print the effective config as TOML (defaults merged with --config), every key with its doc and unit."""
+    click.echo(render(load_config(config_path)), nl=False)
 
 
 # ----------------------------------------------------------------------------------- model

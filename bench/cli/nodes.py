@@ -135,11 +135,12 @@ def up_command(bench, config_path, realtime, rerun_live, log_dir) -> None:
 @click.option("--connect", "connect", multiple=True, metavar="ENDPOINT", help="Router endpoint to connect to.")
 def down_command(bench, config_path, connect) -> None:
     """Stop a running bench: cmd/shutdown to every node, the router last."""
+    from bench.config import transport_params
     from bench.transport.launcher import down
     from bench.transport.node import CommandError
 
     try:
-        stopped = down(bench, config_path=config_path, connect=list(connect) or None)
+        stopped = down(bench, params=transport_params(config_path), connect=list(connect) or None)
     except CommandError as exc:
         raise click.ClickException(str(exc)) from None
     click.echo(f"bench {bench!r}: " + (f"stopped {', '.join(sorted(stopped))}" if stopped else "nothing running"))
@@ -156,11 +157,11 @@ def down_command(bench, config_path, connect) -> None:
 def tap_command(key, duration_s, max_blocks, connect, config_path) -> None:
     """Watch the stream(s) KEY, e.g. cmfm/default/meter/sensors or 'cmfm/default/**'."""
     from bench.cli.tap import tap
-    from bench.transport.session import load_params
+    from bench.config import transport_params
 
     if duration_s is not None and duration_s <= 0:
         raise click.BadParameter(f"must be > 0 s, got {duration_s}", param_hint="--duration")
-    tap(key, list(connect) or None, duration_s, max_blocks, click.echo, params=load_params(config_path))
+    tap(key, list(connect) or None, duration_s, max_blocks, click.echo, params=transport_params(config_path))
 
 
 @click.group("nodes")

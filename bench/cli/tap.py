@@ -20,7 +20,7 @@ import numpy as np
 
 from bench.transport import keys
 from bench.transport.codec import Block, BlockError, decode_block
-from bench.transport.session import TransportParams, load_params, open_session
+from bench.transport.session import TransportParams, open_session
 from bench.transport.streams import StreamCounters, StreamSubscriber
 
 
@@ -146,7 +146,7 @@ def tap(
     interval_s : float
         Report interval [s].
     """
-    params = params or load_params()
+    params = params or TransportParams()
     bench = keys.bench_of(key)
     if bench is None:
         if not connect and config_file is None:

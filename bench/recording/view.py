@@ -17,14 +17,12 @@ process on ``bind_ip:port`` for a viewer started later (``rerun --connect URL``)
 
 from __future__ import annotations
 
-import ipaddress
 import os
 import socket
 import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -34,6 +32,7 @@ import numpy as np
 import rerun as rr
 
 from bench.recording import blueprint as bp
+from bench.recording.params import LIVE_MODES, URL_SCHEMES, RerunParams, _check_url  # noqa: F401 (re-exported)
 
 #: A block's start time may be off the sample grid by this many samples (float rounding) [-].
 TIME_GRID_TOL_SAMPLES = 1e-6
@@ -45,9 +44,7 @@ SPAWN_POLL_S = 0.05
 SPAWN_SETTLE_S = 0.5
 #: Rerun's gRPC port when a URL names none.
 DEFAULT_GRPC_PORT = 9876
-LIVE_MODES = ("spawn", "connect", "serve")
 SPECTRUM_KINDS = ("psd", "tf_mag", "coherence")
-URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 # Colours of the curves of one spectrum entity (tab10); a model curve is its estimate's colour
 # lightened by MODEL_LIGHTEN towards white, drawn thin on top of the (noisy) estimate.
 PALETTE = np.array(
@@ -58,111 +55,6 @@ PALETTE = np.array(
 MODEL_LIGHTEN = 0.65
 GRID_COLOR = (90, 90, 90, 255)
 DECADE_COLOR = (140, 140, 140, 255)
-
-
-@dataclass(frozen=True)
-class RerunParams:
-    """What the Rerun layer shows, at which rate, and where it goes (``[rerun]``, see its TOML comments).
-
-    Parameters
-    ----------
-    display_decimation
-        Keep the samples whose absolute index is a multiple of this [-].
-    display_batch_s
-        Display samples of a stream are sent once they span this long [s] (fewer, larger chunks).
-    record_raw
-        Also write full-rate streams to ``<run>.raw.rrd`` (same recording id, paths under ``raw/``).
-    pose_rate_hz
-        Platform pose rate in the 3-D view [Hz].
-    pose_exaggeration
-        Scale of platform displacement and rotation in the 3-D view [-].
-    time_window_s
-        Time series window before the cursor [s]; 0 = whole run.
-    spectrum_f_min_hz, spectrum_f_max_hz
-        Frequency band drawn [Hz], ``0 < min < max``.
-    spectrum_decade_width_db
-        Horizontal length of one decade, in dB units of the 2-D spectrum views [dB].
-    spectrum_dynamic_range_db
-        Levels further below a curve's maximum are drawn at that floor [dB].
-    coherence_height_db
-        Height of coherence 0..1 in the same units [dB].
-    live_mode
-        "spawn", "connect" or "serve".
-    connect_url
-        gRPC URL for "connect" (``rerun+http://HOST:PORT/proxy``).
-    bind_ip
-        Loopback address the spawned viewer or served server binds.
-    port
-        Port of the spawned viewer or served server [-].
-    viewer_memory_limit, server_memory_limit
-        Rerun memory limits (e.g. "2GB", "50%").
-    spawn_timeout_s, flush_timeout_s
-        Waits for a spawned viewer and for the sinks at close [s].
-    """
-
-    display_decimation: int
-    display_batch_s: float
-    record_raw: bool
-    pose_rate_hz: float
-    pose_exaggeration: float
-    time_window_s: float
-    spectrum_f_min_hz: float
-    spectrum_f_max_hz: float
-    spectrum_decade_width_db: float
-    spectrum_dynamic_range_db: float
-    coherence_height_db: float
-    live_mode: str
-    connect_url: str
-    bind_ip: str
-    port: int
-    viewer_memory_limit: str
-    server_memory_limit: str
-    spawn_timeout_s: float
-    flush_timeout_s: float
-
-    def __post_init__(self) -> None:
-        if isinstance(self.display_decimation, bool) or not isinstance(self.display_decimation, int) \
-                or self.display_decimation < 1:
-            raise ValueError(f"display_decimation must be an integer >= 1, got {self.display_decimation!r}")
-        if not (isinstance(self.display_batch_s, int | float) and np.isfinite(self.display_batch_s)
-                and self.display_batch_s >= 0):
-            raise ValueError(f"display_batch_s must be >= 0, got {self.display_batch_s!r}")
-        if not isinstance(self.record_raw, bool):
-            raise ValueError(f"record_raw must be a bool, got {self.record_raw!r}")
-        for name in ("pose_rate_hz", "pose_exaggeration", "spectrum_f_min_hz", "spectrum_decade_width_db",
-                     "spectrum_dynamic_range_db", "coherence_height_db", "spawn_timeout_s", "flush_timeout_s"):
-            _check_positive(name, getattr(self, name))
-        if not (np.isfinite(self.time_window_s) and self.time_window_s >= 0):
-            raise ValueError(f"time_window_s must be >= 0, got {self.time_window_s!r}")
-        _check_positive("spectrum_f_max_hz", self.spectrum_f_max_hz)
-        if self.spectrum_f_max_hz <= self.spectrum_f_min_hz:
-            raise ValueError(f"spectrum_f_max_hz must exceed spectrum_f_min_hz = {self.spectrum_f_min_hz!r}, "
-                             f"got {self.spectrum_f_max_hz!r}")
-        if self.live_mode not in LIVE_MODES:
-            raise ValueError(f"live_mode must be one of {LIVE_MODES}, got {self.live_mode!r}")
-        _check_url("connect_url", self.connect_url)
-        try:
-            loopback = ipaddress.ip_address(self.bind_ip).is_loopback
-        except ValueError:
-            loopback = False
-        if not loopback:
-            raise ValueError(f"bind_ip must be a loopback address (127.x.x.x or ::1), got {self.bind_ip!r}")
-        if isinstance(self.port, bool) or not isinstance(self.port, int) or not 1 <= self.port <= 65535:
-            raise ValueError(f"port must be an integer in 1..65535, got {self.port!r}")
-        for name in ("viewer_memory_limit", "server_memory_limit"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value.strip():
-                raise ValueError(f"{name} must be a non-empty string such as '2GB' or '50%', got {value!r}")
-
-
-def _check_positive(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def _check_url(name: str, url: Any) -> None:
-    if not isinstance(url, str) or not url.startswith(URL_SCHEMES):
-        raise ValueError(f"{name} must start with one of {URL_SCHEMES}, got {url!r}")
 
 
 def has_display(env: dict[str, str] | None = None) -> bool:

@@ -18,12 +18,12 @@
 from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
 from bench.transport.launcher import LaunchError, Launcher, down, launch
 from bench.transport.node import CommandError, Node, all_status, alive_nodes, call, get_status, shutdown_bench
-from bench.transport.session import TransportParams, load_params, open_session, rendezvous_endpoint, session_config
+from bench.transport.session import TransportParams, open_session, rendezvous_endpoint, session_config
 from bench.transport.streams import StreamCounters, StreamPublisher, StreamSubscriber
 
 __all__ = [
     "Block", "BlockError", "CommandError", "Fault", "Gap", "LaunchError", "Launcher", "Node", "StreamChecker",
     "StreamCounters", "StreamPublisher", "StreamSubscriber", "TransportParams", "all_status", "alive_nodes",
-    "call", "decode_block", "down", "encode_block", "get_status", "launch", "load_params", "open_session",
+    "call", "decode_block", "down", "encode_block", "get_status", "launch", "open_session",
     "rendezvous_endpoint", "session_config", "shutdown_bench",
 ]

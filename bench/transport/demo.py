@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from bench.transport.node import Node
-from bench.transport.session import add_transport_arguments, load_params
+from bench.transport.session import add_transport_arguments, params_from_args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -38,7 +38,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--linger", action="store_true", help="stay alive after the last block until stopped")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    params = load_params(args.config)
+    params = params_from_args(args)
     channels = [c for c in args.channels.split(",") if c]
     gains = np.arange(1, len(channels) + 1, dtype=float)[:, None]
     with Node(args.bench, args.node, params, mode=args.mode, connect=args.connect, listen=args.listen,

@@ -35,14 +35,10 @@ import zenoh
 
 from bench.transport import keys
 from bench.transport.node import LAUNCHER_PID_ENV, LivelinessWatcher, all_status, shutdown_bench
-from bench.transport.session import TransportParams, load_params, open_session, rendezvous_endpoint
+from bench.transport.session import TransportParams, open_session, rendezvous_endpoint
 
 log = logging.getLogger(__name__)
 
-POLL_S = 0.05
-"""Poll interval of process exits while waiting [s]."""
-OPEN_ATTEMPT_MS = 250
-"""One attempt of the launcher to reach the router [ms]; between attempts it checks the router process."""
 
 
 class LaunchError(RuntimeError):
@@ -71,9 +67,9 @@ class Launcher:
     bench : str
         Bench name.
     params : TransportParams
-        The ``[transport]`` section (rendezvous, timeouts).
+        The ``[transport]`` section (rendezvous, timeouts); the router gets the same (``--transport``).
     config_path : path, optional
-        Bench TOML config passed to the router as ``--config``.
+        Not used by the transport (kept for callers that pass it; the router takes ``params``).
     log_dir : path, optional
         Each process's stdout and stderr go to ``<log_dir>/<name>.log``; default: this process's.
     env : mapping, optional
@@ -113,7 +109,7 @@ class Launcher:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                session = open_session(self.params, self.bench, mode="client", connect_timeout_ms=OPEN_ATTEMPT_MS,
+                session = open_session(self.params, self.bench, mode="client", connect_timeout_ms=self.params.open_attempt_ms,
                                        **self._session_args)
                 break
             except RuntimeError as exc:
@@ -122,7 +118,7 @@ class Launcher:
                     raise LaunchError(router[0].describe_exit()) from None
                 if time.monotonic() > deadline:
                     raise LaunchError(f"no router of bench {self.bench!r} reachable within {timeout_s} s: {exc}") from None
-                time.sleep(POLL_S)
+                time.sleep(self.params.launcher_poll_s)
         self.session = self._stack.enter_context(session)
         self.watcher = LivelinessWatcher(self.session, keys.all_alive(self.bench))
         self._stack.callback(self.watcher.close)
@@ -132,8 +128,7 @@ class Launcher:
         argv = [sys.executable, "-m", "bench.transport.router", "--bench", self.bench]
         for ep in listen or [self.rendezvous]:
             argv += ["--listen", ep]
-        if self.config_path is not None:
-            argv += ["--config", str(self.config_path)]
+        argv += ["--transport", self.params.to_json()]
         proc = self.start(keys.ROUTER_NODE, argv)
         try:
             self.open()
@@ -190,7 +185,7 @@ class Launcher:
             if time.monotonic() > deadline:
                 raise LaunchError(f"node(s) {', '.join(missing)} of bench {self.bench!r} not alive after "
                                   f"{timeout_s} s (no liveliness token {keys.alive(self.bench, missing[0])})")
-            self.watcher.wait(lambda alive: set(want) <= alive, POLL_S)
+            self.watcher.wait(lambda alive: set(want) <= alive, self.params.launcher_poll_s)
 
     # ------------------------------------------------------------------ run
     def exited(self) -> list[NodeProcess]:
@@ -224,7 +219,7 @@ class Launcher:
                     return exited
                 if deadline is not None and time.monotonic() > deadline:
                     return []
-                time.sleep(POLL_S)
+                time.sleep(self.params.launcher_poll_s)
         finally:
             if restore is not None:
                 signal.signal(signal.SIGTERM, restore)
@@ -256,7 +251,7 @@ class Launcher:
                     pass
             deadline = time.monotonic() + self.params.stop_grace_s
             while time.monotonic() < deadline and any(p.proc.poll() is None for p in running):
-                time.sleep(POLL_S)
+                time.sleep(self.params.launcher_poll_s)
             for p in running:
                 if p.proc.poll() is None and sig != signal.SIGKILL:
                     log.warning("node %s did not stop on %s", p.name, signal.Signals(sig).name)
@@ -302,9 +297,9 @@ def launch(
     bench : str
         Bench name.
     params : TransportParams, optional
-        Default: loaded from ``config_path`` (or the defaults).
+        Default: the defaults, ``TransportParams()`` (the caller builds them from its config).
     config_path : path, optional
-        Bench TOML config (also handed to the router).
+        Not used by the transport (kept for callers that pass it).
     start_router : bool
         False when a router is already running elsewhere (bench over several machines).
     router_listen : sequence of str, optional
@@ -324,7 +319,7 @@ def launch(
     LaunchError
         naming the node that failed; everything started so far is stopped first.
     """
-    params = params or load_params(config_path)
+    params = params or TransportParams()
     launcher = Launcher(bench, params, config_path=config_path, log_dir=log_dir, env=env)
     try:
         if start_router:
@@ -338,20 +333,22 @@ def launch(
     return launcher
 
 
-def down(bench: str, *, params: TransportParams | None = None, config_path: str | Path | None = None,
-         connect: Sequence[str] | None = None, listen: Sequence[str] | None = None,
-         config_file: str | Path | None = None, timeout_s: float = 10.0) -> set[str]:
+def down(bench: str, *, params: TransportParams | None = None, connect: Sequence[str] | None = None,
+         listen: Sequence[str] | None = None, config_file: str | Path | None = None,
+         timeout_s: float | None = None) -> set[str]:
     """Stop a running bench by name (``cmd/shutdown`` to every node, router included).
 
     Connects as a zenoh client of the bench's router. Returns the names of the nodes that acknowledged
     (empty when no router is reachable or nothing was running); raises
-    :class:`~bench.transport.node.CommandError` naming the nodes still alive after ``timeout_s``.
+    :class:`~bench.transport.node.CommandError` naming the nodes still alive after ``timeout_s`` (default
+    ``params.down_timeout_s``; ``params`` default: ``TransportParams()``).
     """
-    params = params or load_params(config_path)
+    params = params or TransportParams()
+    timeout_s = params.down_timeout_s if timeout_s is None else timeout_s
     try:
         session = open_session(params, bench, mode="client", connect=connect, listen=listen, config_file=config_file,
                                connect_timeout_ms=round(1000 * params.query_timeout_s))
     except RuntimeError:
         return set()  # no router reachable: nothing of this bench is running here
     with session:
-        return shutdown_bench(session, bench, timeout_s=timeout_s)
+        return shutdown_bench(session, bench, timeout_s=timeout_s, params=params)

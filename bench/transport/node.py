@@ -46,18 +46,10 @@ log = logging.getLogger(__name__)
 
 LAUNCHER_PID_ENV = "CMFM_LAUNCHER_PID"
 """Set by the launcher to its pid: a node stops by itself when that process no longer exists."""
-PARENT_POLL_S = 0.5
-"""Interval of the launcher-process check [s]."""
 SHUTDOWN = "shutdown"
 """Built-in command of every node: reply, then stop."""
-SHUTDOWN_DELAY_S = 0.05
-"""Delay between the reply to ``cmd/shutdown`` and the stop request, so the reply leaves first [s]."""
-GONE_POLL_S = 0.1
-"""Poll interval while waiting for liveliness tokens to disappear [s]."""
 ROUTER_ADMIN = "@/*/router"
 """Admin-space key of the zenoh routers (read-only, enabled on the bench's router), used by :meth:`Node.flush`."""
-RESEND_S = 1.0
-"""Interval between repeated shutdown commands to a node that is still alive [s]."""
 
 CommandHandler = Callable[[dict[str, Any]], Any]
 
@@ -359,7 +351,7 @@ class Node:
         self.request_stop(f"signal {signal.Signals(signum).name}")
 
     def _watch_launcher(self) -> None:
-        while not self.stop_event.wait(PARENT_POLL_S):
+        while not self.stop_event.wait(self.params.parent_poll_s):
             if not _process_exists(self.launcher_pid):
                 self.request_stop(f"launcher process {self.launcher_pid} is gone")
 
@@ -368,6 +360,7 @@ class Node:
                   **kwargs: Any) -> StreamPublisher:
         """A :class:`StreamPublisher` on ``cmfm/<bench>/<node>/<stream>``, closed with the node and
         reported in its status."""
+        kwargs.setdefault("params", self.params)
         pub = StreamPublisher(self.session, keys.stream(self.bench, self.name, stream), channels, units, fs_hz,
                               **kwargs)
         self._publishers.append(pub)
@@ -376,7 +369,7 @@ class Node:
     def subscriber(self, node: str, stream: str, **kwargs: Any) -> StreamSubscriber:
         """A :class:`StreamSubscriber` on another node's stream ``cmfm/<bench>/<node>/<stream>``, closed
         with this node and reported in its status (capacity defaults to the config's)."""
-        kwargs.setdefault("capacity", self.params.subscriber_capacity)
+        kwargs.setdefault("params", self.params)
         sub = StreamSubscriber(self.session, keys.stream(self.bench, node, stream), **kwargs)
         self._subscribers.append(sub)
         return sub
@@ -453,7 +446,7 @@ class Node:
     def _cmd_shutdown(self, payload: dict[str, Any]) -> dict[str, Any]:
         reason = payload.get("reason", "cmd/shutdown")
         # Stop after the reply has gone out: the main loop sees the event and leaves the with block.
-        threading.Timer(SHUTDOWN_DELAY_S, self.request_stop, args=(str(reason),)).start()
+        threading.Timer(self.params.shutdown_delay_s, self.request_stop, args=(str(reason),)).start()
         return {"stopping": True}
 
 
@@ -472,7 +465,7 @@ def _decode_reply(reply: zenoh.Reply, what: str) -> dict[str, Any]:
 
 
 def call(session: zenoh.Session, bench: str, node: str, command: str,
-         payload: Mapping[str, Any] | None = None, *, timeout_s: float = 2.0) -> Any:
+         payload: Mapping[str, Any] | None = None, *, timeout_s: float = TransportParams.query_timeout_s) -> Any:
     """Run ``command`` on ``node`` and return its result.
 
     Raises
@@ -491,7 +484,7 @@ def call(session: zenoh.Session, bench: str, node: str, command: str,
     return body.get("result")
 
 
-def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: float = 2.0) -> dict[str, Any]:
+def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: float = TransportParams.query_timeout_s) -> dict[str, Any]:
     """The status of one node (CommandError if it does not answer)."""
     what = f"status of node {node!r} of bench {bench!r}"
     replies = list(session.get(keys.status(bench, node), timeout=timeout_s))
@@ -500,7 +493,7 @@ def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: floa
     return _decode_reply(replies[0], what)
 
 
-def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -> dict[str, dict[str, Any]]:
+def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = TransportParams.query_timeout_s) -> dict[str, dict[str, Any]]:
     """The status of every node of a bench that answers within ``timeout_s``, by node name."""
     out: dict[str, dict[str, Any]] = {}
     for reply in session.get(keys.all_status(bench), target=zenoh.QueryTarget.ALL,
@@ -511,7 +504,7 @@ def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) ->
     return out
 
 
-def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -> set[str]:
+def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = TransportParams.query_timeout_s) -> set[str]:
     """Names of the nodes of a bench whose liveliness token is visible now."""
     names = set()
     for reply in session.liveliness().get(keys.all_alive(bench), timeout=timeout_s):
@@ -520,24 +513,26 @@ def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -
     return names
 
 
-def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float = 5.0,
-                   reason: str = "bench down") -> set[str]:
+def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float | None = None,
+                   reason: str = "bench down", params: TransportParams | None = None) -> set[str]:
     """Send ``cmd/shutdown`` to every node of ``bench`` and wait until their tokens are gone.
 
     The nodes go first and the router last: a router that stopped at once could drop the shutdown
     queries it is still forwarding. A node that is still alive is sent the command again every
-    :data:`RESEND_S`. Works from any session connected to the bench (any machine). Returns the names of
+    ``params.shutdown_resend_s``. Works from any session connected to the bench (any machine). Returns the names of
     the nodes that acknowledged (empty when nothing was running).
 
     Raises
     ------
     CommandError
-        naming the nodes still alive after ``timeout_s``.
+        naming the nodes still alive after ``timeout_s`` (default ``params.shutdown_timeout_s``; ``params``
+        default: ``TransportParams()``).
     """
-    deadline = time.monotonic() + timeout_s
+    params = params or TransportParams()
+    deadline = time.monotonic() + (params.shutdown_timeout_s if timeout_s is None else timeout_s)
 
     def remaining() -> float:
-        return max(GONE_POLL_S, deadline - time.monotonic())
+        return max(params.gone_poll_s, deadline - time.monotonic())
 
     acked: set[str] = set()
     nodes = alive_nodes(session, bench, timeout_s=remaining())
@@ -551,11 +546,11 @@ def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float = 5.0
             if now >= next_send:
                 for node in sorted(pending):
                     try:
-                        call(session, bench, node, SHUTDOWN, {"reason": reason}, timeout_s=min(remaining(), RESEND_S))
+                        call(session, bench, node, SHUTDOWN, {"reason": reason}, timeout_s=min(remaining(), params.shutdown_resend_s))
                         acked.add(node)
                     except CommandError as exc:
                         log.info("shutdown of %s: %s", node, exc)
-                next_send = time.monotonic() + RESEND_S
-            time.sleep(GONE_POLL_S)
+                next_send = time.monotonic() + params.shutdown_resend_s
+            time.sleep(params.gone_poll_s)
             pending &= alive_nodes(session, bench, timeout_s=remaining())
     return acked

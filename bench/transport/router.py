@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from bench.transport import keys
 from bench.transport.node import Node
-from bench.transport.session import add_transport_arguments, load_params, rendezvous_endpoint
+from bench.transport.session import add_transport_arguments, params_from_args, rendezvous_endpoint
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -25,7 +25,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_transport_arguments(parser)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    params = load_params(args.config)
+    params = params_from_args(args)
     listen = args.listen or [rendezvous_endpoint(params, args.bench)]
     try:
         with Node(args.bench, keys.ROUTER_NODE, params, mode="router", connect=args.connect, listen=listen,

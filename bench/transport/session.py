@@ -16,97 +16,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
 
 from bench.transport import keys
+from bench.transport.params import TransportParams
 
 MODES = ("peer", "router", "client")
-
-
-@dataclass(frozen=True)
-class TransportParams:
-    """The ``[transport]`` config section (``bench/defaults/transport.toml`` documents each key).
-
-    Attributes
-    ----------
-    rendezvous : str
-        Endpoint of the rendezvous router, e.g. ``"tcp/127.0.0.1:17447"``; "" derives it from the bench
-        name (:func:`rendezvous_endpoint`).
-    rendezvous_base_port, rendezvous_port_span : int
-        Port range of derived rendezvous endpoints.
-    node_mode : {"client", "peer"}
-        Zenoh mode of the nodes.
-    connect_timeout_ms : int
-        How long a client's open waits for the router [ms].
-    listen : tuple of str
-        A peer node's own listen endpoints.
-    lease_ms : int
-        Link lease [ms]: a hung peer is dropped after about this long.
-    keep_alive : int
-        Keep-alive messages per lease period.
-    block_wait_before_close_us : int
-        With congestion control BLOCK, how long a put may stay blocked before zenoh closes the link [us].
-    shared_memory : bool
-        Zenoh's shared-memory transport between processes of one host (its default: on).
-    subscriber_capacity : int
-        Blocks buffered between zenoh and a subscriber's drain thread.
-    query_timeout_s, ready_timeout_s, stop_grace_s : float
-        Query timeout, launcher wait for liveliness, launcher wait per stop signal [s].
-    zenoh_log : str
-        Zenoh's log level unless ``RUST_LOG`` is set.
-    """
-
-    rendezvous: str
-    rendezvous_base_port: int
-    rendezvous_port_span: int
-    node_mode: str
-    connect_timeout_ms: int
-    listen: tuple[str, ...]
-    lease_ms: int
-    keep_alive: int
-    block_wait_before_close_us: int
-    shared_memory: bool
-    subscriber_capacity: int
-    query_timeout_s: float
-    ready_timeout_s: float
-    stop_grace_s: float
-    zenoh_log: str
-
-    def __post_init__(self) -> None:
-        if self.rendezvous and "/" not in self.rendezvous:
-            raise ValueError(f"rendezvous must be a zenoh endpoint like 'tcp/host:port', got {self.rendezvous!r}")
-        if self.node_mode not in ("client", "peer"):
-            raise ValueError(f"node_mode must be 'client' or 'peer', got {self.node_mode!r}")
-        for name in ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
-                     "block_wait_before_close_us", "subscriber_capacity"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.rendezvous_base_port + self.rendezvous_port_span - 1 > 65535:
-            raise ValueError(f"rendezvous ports {self.rendezvous_base_port}+{self.rendezvous_port_span} exceed 65535")
-        if not isinstance(self.shared_memory, bool):
-            raise ValueError(f"shared_memory must be true or false, got {self.shared_memory!r}")
-        if not isinstance(self.listen, tuple) or not all(isinstance(e, str) and "/" in e for e in self.listen):
-            raise ValueError(f"listen must be a list of zenoh endpoints, got {self.listen!r}")
-        for name in ("query_timeout_s", "ready_timeout_s", "stop_grace_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be > 0 s, got {value!r}")
-        if self.zenoh_log not in ("trace", "debug", "info", "warn", "error", "off"):
-            raise ValueError(f"zenoh_log must be trace|debug|info|warn|error|off, got {self.zenoh_log!r}")
-
-
-def load_params(config_path: str | Path | None = None) -> TransportParams:
-    """:class:`TransportParams` from the bench config: defaults, overridden by the TOML file ``config_path``."""
-    from bench.config import build, load_config
-
-    return build(TransportParams, load_config(config_path)["transport"], "transport")
 
 
 def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
@@ -118,7 +37,13 @@ def add_transport_arguments(parser: argparse.ArgumentParser) -> None:
                         help="zenoh endpoint to listen on (repeatable; default: tcp/127.0.0.1:0)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE",
                         help="Zenoh JSON5 config file used instead of the safe defaults")
-    parser.add_argument("--config", default=None, metavar="FILE", help="bench TOML config overriding defaults")
+    parser.add_argument("--transport", default=None, metavar="JSON",
+                        help="[transport] parameters as JSON (TransportParams.to_json; default: the defaults)")
+
+
+def params_from_args(args: argparse.Namespace) -> TransportParams:
+    """The :class:`TransportParams` of :func:`add_transport_arguments`' ``--transport`` (default: defaults)."""
+    return TransportParams.from_json(args.transport) if args.transport else TransportParams()
 
 
 def rendezvous_endpoint(params: TransportParams, bench: str) -> str:

@@ -27,13 +27,10 @@ import numpy as np
 import zenoh
 
 from bench.transport.codec import Block, BlockError, Gap, StreamChecker, decode_block, encode_block
+from bench.transport.params import TransportParams
 
 log = logging.getLogger(__name__)
 
-LOG_INTERVAL_S = 1.0
-"""At most one log line per key and kind of trouble per this interval; the rest is counted."""
-MATCH_POLL_S = 0.01
-"""Poll interval while waiting for a subscriber to match a publisher [s]."""
 
 
 class StreamPublisher:
@@ -53,6 +50,8 @@ class StreamPublisher:
         Extra header keys sent with every block (``run_id``, ``tag``, ...).
     first_sample : int
         Index of the first sample of the first block (normally 0).
+    params : TransportParams, optional
+        Poll intervals (``match_poll_s``); default ``TransportParams()``.
     """
 
     def __init__(
@@ -65,7 +64,9 @@ class StreamPublisher:
         *,
         meta: Mapping[str, Any] | None = None,
         first_sample: int = 0,
+        params: TransportParams | None = None,
     ):
+        self.params = params or TransportParams()
         self.key = str(key)
         self.channels = tuple(channels)
         self.units = tuple(units)
@@ -116,7 +117,7 @@ class StreamPublisher:
         while not self.matching:
             if time.monotonic() > deadline:
                 return False
-            time.sleep(MATCH_POLL_S)
+            time.sleep(self.params.match_poll_s)
         return True
 
     def status(self) -> dict[str, Any]:
@@ -170,16 +171,17 @@ class StreamCounters:
 
 
 class _RateLimitedLog:
-    """One log line per (key, kind) per :data:`LOG_INTERVAL_S`, with the count of suppressed lines."""
+    """One log line per (key, kind) per ``interval_s`` [s], with the count of suppressed lines."""
 
-    def __init__(self) -> None:
+    def __init__(self, interval_s: float) -> None:
+        self.interval_s = interval_s
         self._last: dict[tuple[str, str], float] = {}
         self._suppressed: dict[tuple[str, str], int] = {}
 
     def warning(self, key: str, kind: str, message: str) -> None:
         now = time.monotonic()
         k = (key, kind)
-        if now - self._last.get(k, -np.inf) < LOG_INTERVAL_S:
+        if now - self._last.get(k, -np.inf) < self.interval_s:
             self._suppressed[k] = self._suppressed.get(k, 0) + 1
             return
         more = self._suppressed.pop(k, 0)
@@ -208,8 +210,11 @@ class StreamSubscriber:
         Called with the key and the error for every rejected payload (after it is counted and logged).
     on_gap : callable(Gap), optional
         Called for every gap (after it is counted and logged), before the block after the gap.
-    capacity : int
-        Size of the bounded FIFO between zenoh and the drain thread (and of the :meth:`recv` queue).
+    capacity : int, optional
+        Size of the bounded FIFO between zenoh and the drain thread (and of the :meth:`recv` queue);
+        default ``params.subscriber_capacity``.
+    params : TransportParams, optional
+        Capacity, poll intervals and timeouts; default ``TransportParams()``.
     """
 
     def __init__(
@@ -222,8 +227,11 @@ class StreamSubscriber:
         on_block: Callable[[Block], None] | None = None,
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
-        capacity: int = 64,
+        capacity: int | None = None,
+        params: TransportParams | None = None,
     ):
+        self.params = params or TransportParams()
+        capacity = self.params.subscriber_capacity if capacity is None else capacity
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity!r}")
         self.key = str(key)
@@ -235,7 +243,7 @@ class StreamSubscriber:
         self.counters = StreamCounters()
         self._lock = threading.Lock()
         self._checkers: dict[str, StreamChecker] = {}
-        self._log = _RateLimitedLog()
+        self._log = _RateLimitedLog(self.params.log_interval_s)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))
@@ -289,7 +297,7 @@ class StreamSubscriber:
         assert self._queue is not None
         while not self._closing.is_set():
             try:
-                self._queue.put(block, timeout=0.1)  # full queue: back-pressure, but stay stoppable
+                self._queue.put(block, timeout=self.params.queue_put_poll_s)  # full: back-pressure, but stay stoppable
                 return
             except queue.Full:
                 continue
@@ -329,18 +337,21 @@ class StreamSubscriber:
         while self.snapshot().accepted < accepted:
             if time.monotonic() > deadline:
                 return False
-            time.sleep(MATCH_POLL_S)
+            time.sleep(self.params.match_poll_s)
         return True
 
-    def close(self, timeout_s: float = 2.0) -> None:
-        """Undeclare the subscriber and join the drain thread (blocks already received are processed)."""
+    def close(self, timeout_s: float | None = None) -> None:
+        """Undeclare the subscriber and join the drain thread (blocks already received are processed).
+
+        Waits at most ``timeout_s`` for the thread (default ``params.subscriber_close_timeout_s``).
+        """
         if self._sub is None:
             return
         self._closing.set()
         self._sub.undeclare()
         self._sub = None
         if threading.current_thread() is not self._thread:
-            self._thread.join(timeout_s)
+            self._thread.join(self.params.subscriber_close_timeout_s if timeout_s is None else timeout_s)
 
     def __enter__(self) -> StreamSubscriber:
         return self

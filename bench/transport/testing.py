@@ -11,7 +11,7 @@ from typing import Any
 
 import zenoh
 
-from bench.transport.session import TransportParams, load_params, open_session
+from bench.transport.session import TransportParams, open_session
 
 
 def free_port() -> int:
@@ -24,7 +24,7 @@ def free_port() -> int:
 def loopback_params(port: int | None = None, **overrides: Any) -> TransportParams:
     """The default ``[transport]`` with the rendezvous on ``tcp/127.0.0.1:<port>`` (default: a free port)."""
     port = free_port() if port is None else port
-    return dataclasses.replace(load_params(), rendezvous=f"tcp/127.0.0.1:{port}", **overrides)
+    return dataclasses.replace(TransportParams(), rendezvous=f"tcp/127.0.0.1:{port}", **overrides)
 
 
 @contextmanager

@@ -7,12 +7,12 @@ import zlib
 import pytest
 
 from bench.config import ConfigError, build, load_config
-from bench.transport.session import TransportParams, load_params, rendezvous_endpoint, session_config
+from bench.transport.session import TransportParams, rendezvous_endpoint, session_config
 
 
 @pytest.fixture(scope="module")
 def params():
-    return load_params()
+    return TransportParams()
 
 
 def _get(conf, key):

@@ -1,0 +1,159 @@
+"""The campaign of Section 4 (``[experiments]``), typed: one run per single direction, one broadband, Table 2.
+
+SI units: m/s^2 and rad/s^2 for casing accelerations, N and N m for force commands, s, Hz, kg/s.
+Directions are the platform's Cartesian axes x, y, z, theta_x, theta_y, theta_z; the casing accelerations
+a_x ... alpha_Rz at the meter origin follow them. Checks that need other sections (Nyquist, the Welch
+segment against the record) stay with the campaign (:func:`bench.runs.setup.lab_setup`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from paramdoc import documented, param, table
+from stewart.params import CARTESIAN_AXES
+
+TABLE2_EXCITATIONS = ("random", "multisine")
+
+
+def _levels(name: str, values, n: int | None = None) -> tuple[float, ...]:
+    """``values`` as a tuple of finite non-negative floats (of length ``n`` if given)."""
+    if not isinstance(values, list | tuple) or any(isinstance(v, bool) or not isinstance(v, int | float)
+                                                   for v in values):
+        raise ValueError(f"{name} must be a list of numbers, got {values!r}")
+    out = tuple(float(v) for v in values)
+    if not all(math.isfinite(v) and v >= 0 for v in out):
+        raise ValueError(f"{name} must be finite and non-negative, got {values!r}")
+    if n is not None and len(out) != n:
+        raise ValueError(f"{name} must hold {n} values, got {len(out)}")
+    return out
+
+
+def _bool(name: str, value) -> None:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be true or false, got {value!r}")
+
+
+@documented
+@dataclass(frozen=True)
+class SingleDirectionParams:
+    """Section 4.2.1: "a random signal in one direction only", the three dominant directions (Fig. 8)."""
+
+    directions: tuple[str, ...] = param(
+        ("y", "theta_x", "theta_z"), "", "Directions of the runs, one run each (x, y, z, theta_x, theta_y, theta_z)."
+    )
+    force_rms: tuple[float, ...] = param(
+        (0.6, 0.1, 0.1), "N, N m, N m", "RMS of the band-limited random force/moment command of each run."
+    )
+    drive_on: bool = param(
+        False, "", "The meter's drive is off in the transmissibility runs, so the drive line does not mask mode 3."
+    )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.directions, list | tuple) or not all(d in CARTESIAN_AXES for d in self.directions):
+            raise ValueError(f"directions must be among {', '.join(CARTESIAN_AXES)}, got {self.directions!r}")
+        object.__setattr__(self, "directions", tuple(self.directions))
+        object.__setattr__(self, "force_rms", _levels("force_rms", self.force_rms, len(self.directions)))
+        _bool("drive_on", self.drive_on)
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandParams:
+    """Section 4.2.2: "a frequency dependent force in all six directions" (Fig. 9, Table 1).
+
+    A multi-sine ([excitation.multisine], random phases drawn anew every period so the six directions are
+    uncorrelated), pre-shaped through the inverse platform response so the casing sees a flat spectrum.
+    """
+
+    casing_rms: tuple[float, ...] = param(
+        (0.5, 0.5, 0.5, 2.5, 2.5, 2.5), "m/s^2 x3, rad/s^2 x3",
+        "RMS of the casing acceleration per direction. Ten times Table 2's experiment 4 (Fig. 10): the "
+        "weakly coupled modes 6 and 7 (F_dis(7, alpha_Rz) = -2e-5) need it to rise above the optical "
+        "sensors' noise in y_act.",
+    )
+    drive_on: bool = param(False, "", "Whether the meter's drive runs.")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "casing_rms", _levels("casing_rms", self.casing_rms, 6))
+        _bool("drive_on", self.drive_on)
+
+
+@documented
+@dataclass(frozen=True)
+class Table2Params:
+    """Section 4.3: disturbances in all directions at five levels, drive on, Delta-phi measured (Table 2)."""
+
+    excitation: str = param(
+        "random", "",
+        '"random": independent band-limited random forces ([excitation.random] band and order) in all six '
+        'directions, a continuous spectrum; "multisine": the broadband multi-sine. Default "random": the '
+        "tube's Coriolis resonance (0.17 Hz wide) falls between the 1 Hz lines of a multi-sine, which then "
+        "under-excites it compared with the continuous Eq. 29 integral (see the report).",
+    )
+    a_z_rms_m_s2: tuple[float, ...] = param(
+        (0.0078, 0.0091, 0.0174, 0.0527, 0.1684), "m/s^2", "a_z RMS of each experiment: Table 2's second column."
+    )
+    a_y_rms_m_s2: tuple[float, ...] = param(
+        (0.0005905, 0.0052873, 0.0165897, 0.0527, 0.1640486), "m/s^2",
+        "a_y RMS of each experiment. Fig. 10's per-direction spectra are not published; Table 2 shows that "
+        "the model error is not proportional to a_z, so a_y (the direction that dominates Delta-phi) is set "
+        "in proportion to Table 2's model column (0.2045 ... 56.81), scaled so experiment 4 has a_y = a_z.",
+    )
+    a_x_per_a_y: float = param(1.0, "-", "a_x RMS relative to a_y.")
+    rotation_per_a_y_per_m: float = param(
+        5.0, "1/m", "The rotations' RMS relative to a_y [rad/s^2 per m/s^2]."
+    )
+    seed_stride: int = param(
+        100, "-", "Seed offset: experiment k uses [excitation.random] seed + seed_stride * k + direction index."
+    )
+
+    def __post_init__(self) -> None:
+        if self.excitation not in TABLE2_EXCITATIONS:
+            raise ValueError(f"excitation must be one of {TABLE2_EXCITATIONS}, got {self.excitation!r}")
+        object.__setattr__(self, "a_z_rms_m_s2", _levels("a_z_rms_m_s2", self.a_z_rms_m_s2))
+        object.__setattr__(self, "a_y_rms_m_s2", _levels("a_y_rms_m_s2", self.a_y_rms_m_s2, len(self.a_z_rms_m_s2)))
+        for name in ("a_x_per_a_y", "rotation_per_a_y_per_m"):
+            _levels(name, [getattr(self, name)])
+        if isinstance(self.seed_stride, bool) or not isinstance(self.seed_stride, int) or self.seed_stride < 0:
+            raise ValueError(f"seed_stride must be a non-negative integer, got {self.seed_stride!r}")
+
+
+@documented
+@dataclass(frozen=True)
+class ExperimentsParams:
+    """The campaign of Section 4 (``bench reproduce``): three single-direction runs (Fig. 8), one broadband
+    3-D run (Fig. 9, Table 1) and the five disturbance levels of Table 2.
+
+    SI units: m/s^2 and rad/s^2 for casing accelerations, N and N m for force commands, s, Hz, kg/s.
+    Directions are the platform's Cartesian axes x, y, z, theta_x, theta_y, theta_z; the casing
+    accelerations a_x ... alpha_Rz at the meter origin follow them.
+    """
+
+    fs_hz: float = param(24000.0, "Hz", "Sample rate of the whole chain (Section 4.1: NI 4472 at 24 kHz).")
+    duration_s: float = param(
+        60.0, "s", "Length of each run (Section 4.1: 60 s datasets); `bench reproduce --duration` overrides it."
+    )
+    block_size: int = param(2400, "-", "Samples per block through the chain; results do not depend on it (a test).")
+    discard_s: float = param(
+        3.0, "s",
+        "Start-up transient left out of every analysis (platform from rest, tube modes ring for "
+        "~1/(zeta omega) = 2 s at 40 Hz; the drive and the demodulator filter settle).",
+    )
+    flow_kg_s: float = param(0.0, "kg/s", "Steady mass flow through the tube during the runs (the paper's experiments: no flow).")
+    single_direction: SingleDirectionParams = table(SingleDirectionParams)
+    broadband: BroadbandParams = table(BroadbandParams)
+    table2: Table2Params = table(Table2Params)
+
+    def __post_init__(self) -> None:
+        for name in ("fs_hz", "duration_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value!r}")
+        if isinstance(self.block_size, bool) or not isinstance(self.block_size, int) or self.block_size < 1:
+            raise ValueError(f"block_size must be a positive integer, got {self.block_size!r}")
+        if not (math.isfinite(self.discard_s) and self.discard_s >= 0):
+            raise ValueError(f"discard_s must be >= 0, got {self.discard_s!r}")
+        if not math.isfinite(self.flow_kg_s):
+            raise ValueError(f"flow_kg_s must be finite, got {self.flow_kg_s!r}")

@@ -1,0 +1,193 @@
+"""Parameters of the bench's transport (``[transport]``), in a module of its own that imports no zenoh.
+
+Every timeout and poll interval of the transport, the node executor and the nodes lives here, so one
+config section tunes them all. The transport modules take a :class:`TransportParams` as an argument; they
+never read the config themselves (the caller builds the parameters, e.g. with ``bench.config.build``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+
+from paramdoc import documented, param
+
+#: Fields that are times in seconds: each must be a finite number > 0.
+_SECONDS = (
+    "query_timeout_s", "ready_timeout_s", "stop_grace_s", "down_timeout_s", "shutdown_timeout_s",
+    "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s",
+    "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
+    "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
+    "abort_timeout_s", "stall_timeout_s", "idle_poll_s",
+)
+#: Fields that are integers >= 1.
+_COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
+           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms")
+
+
+@documented
+@dataclass(frozen=True)
+class TransportParams:
+    """How the bench's node processes (platform, meter, estimator) talk over Eclipse Zenoh.
+
+    Keys: cmfm/<bench>/<node>/<stream> (docs/topics.md). Times in s unless the key says ms or us.
+    Topology: a star. The launcher starts a small router process (a Python session in zenoh mode
+    "router"; no router binary is packaged) listening on the rendezvous endpoint, and every node is a
+    zenoh client of it. Only the router listens on a socket.
+    """
+
+    rendezvous: str = param(
+        "", "",
+        'Endpoint of the rendezvous router, e.g. "tcp/127.0.0.1:17447". "" = derived from the bench name: '
+        "tcp/127.0.0.1:<rendezvous_base_port + crc32(bench) % rendezvous_port_span>, so benches with "
+        "different names on one machine get different routers (their keys differ anyway).",
+    )
+    rendezvous_base_port: int = param(
+        17447, "-", "First port of the derived range (below Linux's ephemeral range)."
+    )
+    rendezvous_port_span: int = param(1000, "-", "Number of ports in the derived range.")
+    node_mode: str = param(
+        "client", "",
+        'Zenoh mode of the nodes: "client" (of the router) or "peer". Observed with zenoh 1.10 in peer '
+        "mode: after a direct peer link was closed (a consumer stalled past the lease), the two peers "
+        "sometimes never reconnected and the router did not relay between them; clients reconnect to the "
+        "router and their data flows again within ~0.2 s.",
+    )
+    connect_timeout_ms: int = param(
+        10000, "ms", "How long a client waits for the router when it opens its session (nodes may start first)."
+    )
+    listen: tuple[str, ...] = param(
+        ("tcp/127.0.0.1:0",), "",
+        "Listen endpoints of a node in peer mode (unused by clients): loopback only, zenoh's own default is "
+        "every interface. With three or more peers every one needs a listener, or they do not relay.",
+    )
+    lease_ms: int = param(
+        1000, "ms",
+        "Link lease: a hung node is seen gone after about this long. Trade-off: a consumer that stops "
+        "draining for longer than the lease also makes zenoh close the link (the blocks in between are "
+        "lost, reported as a gap). 1000 ms gives ~1 s detection and tolerates consumer stalls below ~1 s.",
+    )
+    keep_alive: int = param(4, "-", "Keep-alive messages per lease period (zenoh's default).")
+    block_wait_before_close_us: int = param(
+        5000000, "us", "With congestion control BLOCK, a put blocked this long makes zenoh close the link (zenoh: 5 s)."
+    )
+    shared_memory: bool = param(
+        False, "",
+        "Zenoh's shared-memory transport between processes of one host (zenoh's default: on; then any "
+        "message > 3 kB travels through a 16 MB pool). Off: observed with it on (300 blocks of 32 kB to a "
+        "consumer that paused 0.4 s), the producer was not slowed down, and when it exited right after its "
+        "last put only 27-53 of the 300 blocks arrived, without any gap to show it. Off: all 300, every run.",
+    )
+    subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
+    query_timeout_s: float = param(
+        2.0, "s", "Timeout of status/command queries (bench.transport.node.call, get_status, all_status, ...)."
+    )
+    ready_timeout_s: float = param(15.0, "s", "Launcher: longest wait for a node's liveliness token.")
+    stop_grace_s: float = param(
+        3.0, "s", "Launcher: wait after SIGINT, then after SIGTERM, before SIGKILL."
+    )
+    zenoh_log: str = param("error", "", "Zenoh's log level unless RUST_LOG is set.")
+    # --- polls and timeouts of the launcher (bench.transport.launcher) ---
+    launcher_poll_s: float = param(0.05, "s", "Launcher: poll interval of process exits while waiting.")
+    open_attempt_ms: int = param(
+        250, "ms",
+        "Launcher: one attempt to reach the router; between attempts it checks the router process.",
+    )
+    down_timeout_s: float = param(
+        10.0, "s", "bench down: longest wait for every node of the bench to go (bench.transport.launcher.down)."
+    )
+    # --- nodes and client calls (bench.transport.node) ---
+    parent_poll_s: float = param(
+        0.5, "s", "Node: interval of the check that the launcher process still exists."
+    )
+    shutdown_delay_s: float = param(
+        0.05, "s", "Node: delay between the reply to cmd/shutdown and the stop request, so the reply leaves first."
+    )
+    gone_poll_s: float = param(0.1, "s", "Poll interval while waiting for liveliness tokens to disappear.")
+    shutdown_resend_s: float = param(
+        1.0, "s", "Interval between repeated shutdown commands to a node that is still alive."
+    )
+    shutdown_timeout_s: float = param(
+        5.0, "s", "shutdown_bench: longest wait for the nodes of a bench to go."
+    )
+    # --- streams (bench.transport.streams) ---
+    match_poll_s: float = param(
+        0.01, "s", "Poll interval while waiting for a subscriber to match a publisher (or blocks to arrive)."
+    )
+    log_interval_s: float = param(
+        1.0, "s", "At most one log line per key and kind of stream trouble per this interval; the rest is counted."
+    )
+    queue_put_poll_s: float = param(
+        0.1, "s",
+        "A subscriber's drain thread retries a put into its full queue this often (back-pressure that stays "
+        "stoppable).",
+    )
+    subscriber_close_timeout_s: float = param(
+        2.0, "s", "Closing a subscriber waits this long for its drain thread."
+    )
+    # --- the node executor's run protocol (bench.lab.node_executor) ---
+    run_poll_s: float = param(
+        0.05, "s",
+        "Executor: liveliness check interval during a run (a lost node is reported within this plus the "
+        "abort calls).",
+    )
+    run_status_every_s: float = param(0.05, "s", "Executor: cmd/run_status interval during a run.")
+    run_status_timeout_s: float = param(
+        0.5, "s", "Executor: timeout of one run_status query (short: liveliness is the main watch)."
+    )
+    call_poll_s: float = param(
+        0.01, "s", "Executor: poll interval for a command's reply while watching liveliness."
+    )
+    start_run_timeout_s: float = param(
+        30.0, "s", "Executor: timeout of cmd/start_run (the node builds the run's models while the query waits)."
+    )
+    result_timeout_s: float = param(
+        30.0, "s",
+        "Executor: timeout of the estimator/result query (the matrix's upper triangle, ~9 MB at the defaults).",
+    )
+    abort_timeout_s: float = param(0.5, "s", "Executor: timeout of each cmd/abort_run after a failure.")
+    stall_timeout_s: float = param(
+        30.0, "s", "Executor: a run whose estimator makes no progress for this long is declared stalled."
+    )
+    # --- the nodes (bench.nodes) ---
+    idle_poll_s: float = param(0.1, "s", "Platform node: how often its idle main loop looks for a stop request.")
+
+    def __post_init__(self) -> None:
+        if isinstance(self.listen, list):  # from JSON or a config table
+            object.__setattr__(self, "listen", tuple(self.listen))
+        if self.rendezvous and "/" not in self.rendezvous:
+            raise ValueError(f"rendezvous must be a zenoh endpoint like 'tcp/host:port', got {self.rendezvous!r}")
+        if self.node_mode not in ("client", "peer"):
+            raise ValueError(f"node_mode must be 'client' or 'peer', got {self.node_mode!r}")
+        for name in _COUNTS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.rendezvous_base_port + self.rendezvous_port_span - 1 > 65535:
+            raise ValueError(f"rendezvous ports {self.rendezvous_base_port}+{self.rendezvous_port_span} exceed 65535")
+        if not isinstance(self.shared_memory, bool):
+            raise ValueError(f"shared_memory must be true or false, got {self.shared_memory!r}")
+        if not isinstance(self.listen, tuple) or not all(isinstance(e, str) and "/" in e for e in self.listen):
+            raise ValueError(f"listen must be a list of zenoh endpoints, got {self.listen!r}")
+        for name in _SECONDS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0 s, got {value!r}")
+        if self.zenoh_log not in ("trace", "debug", "info", "warn", "error", "off"):
+            raise ValueError(f"zenoh_log must be trace|debug|info|warn|error|off, got {self.zenoh_log!r}")
+
+    def to_json(self) -> str:
+        """These parameters as JSON (how the launcher hands them to the router process)."""
+        return json.dumps(dataclasses.asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> TransportParams:
+        """Parameters from :meth:`to_json`'s output; unknown keys raise ``ValueError``."""
+        values = json.loads(text)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown transport parameter {unknown[0]!r}")
+        return cls(**values)
