@@ -4,7 +4,8 @@
     python scripts/calibrate_fem.py            # fit from the current [fem] defaults, print table + TOML values
     python scripts/calibrate_fem.py --check    # only print the table and checks for the current defaults
 
-Nothing is written: copy the printed ``[fem.*]`` values into ``bench/defaults/fem.toml``.
+Nothing is written: copy the printed ``[fem.*]`` values into the defaults of ``meter/fem/params.py``, then
+regenerate the shipped TOML with ``python -m bench.config --write-defaults``.
 
 The fit (scipy.optimize.least_squares on log parameters) adjusts the loop's width, height, corner
 radius, the gap between the two fixation stubs, the stub length, the sensor and actuator positions, the
@@ -179,7 +180,7 @@ def report(p: FemParams) -> None:
 
 def print_toml(p: FemParams) -> None:
     g, m, c = p.geometry, p.masses, p.clamp
-    print("\n# values for bench/defaults/fem.toml")
+    print("\n# values for the defaults in meter/fem/params.py")
     print("[fem.geometry]")
     for k in ("width_m", "height_m", "corner_radius_m", "foot_length_m", "stub_length_m", "sensor_x_m",
               "actuator_x_m"):
