@@ -120,7 +120,8 @@ class Launcher:
                     raise LaunchError(f"no router of bench {self.bench!r} reachable within {timeout_s} s: {exc}") from None
                 time.sleep(self.params.launcher_poll_s)
         self.session = self._stack.enter_context(session)
-        self.watcher = LivelinessWatcher(self.session, keys.all_alive(self.bench))
+        self.watcher = LivelinessWatcher(self.session, keys.all_alive(self.bench),
+                                         join_timeout_s=self.params.thread_join_timeout_s)
         self._stack.callback(self.watcher.close)
 
     def start_router(self, listen: Sequence[str] | None = None) -> NodeProcess:

@@ -61,12 +61,15 @@ class CommandError(RuntimeError):
 class LivelinessWatcher:
     """Track the liveliness tokens matching ``key_expr`` (with history) on a thread of its own.
 
-    ``on_change(key, alive)`` is called on that thread for every token that appears or disappears.
+    ``on_change(key, alive)`` is called on that thread for every token that appears or disappears;
+    :meth:`close` waits at most ``join_timeout_s`` [s] for the thread.
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str,
-                 on_change: Callable[[str, bool], None] | None = None, capacity: int = 64):
+                 on_change: Callable[[str, bool], None] | None = None, capacity: int = 64,
+                 join_timeout_s: float = TransportParams.thread_join_timeout_s):
         self.key_expr = key_expr
+        self.join_timeout_s = join_timeout_s
         self.on_change = on_change
         self._alive: set[str] = set()
         self._cond = threading.Condition()
@@ -107,15 +110,17 @@ class LivelinessWatcher:
         if self._sub is not None:
             self._sub.undeclare()
             self._sub = None
-            self._thread.join(2.0)
+            self._thread.join(self.join_timeout_s)
 
 
 class _QueryServer:
     """Serve one queryable on its own thread; ``serve(query) -> (ok, reply_key, body)``."""
 
     def __init__(self, session: zenoh.Session, key_expr: str,
-                 serve: Callable[[zenoh.Query], tuple[bool, str, dict[str, Any]]], capacity: int = 16):
+                 serve: Callable[[zenoh.Query], tuple[bool, str, dict[str, Any]]], capacity: int = 16,
+                 join_timeout_s: float = TransportParams.thread_join_timeout_s):
         self._serve = serve
+        self.join_timeout_s = join_timeout_s
         self._queryable = session.declare_queryable(key_expr, zenoh.handlers.FifoChannel(capacity))
         self._thread = threading.Thread(target=self._drain, args=(self._queryable.handler,),
                                         name=f"queryable {key_expr}", daemon=True)
@@ -148,7 +153,7 @@ class _QueryServer:
             self._queryable.undeclare()
             self._queryable = None
             if threading.current_thread() is not self._thread:
-                self._thread.join(2.0)
+                self._thread.join(self.join_timeout_s)
 
 
 def _process_exists(pid: int | None) -> bool:
@@ -282,11 +287,14 @@ class Node:
         try:
             self._session = stack.enter_context(open_session(self.params, self.bench, **self._session_args))
             stack.callback(self._close_streams)
-            status = _QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status)
+            status = _QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status,
+                                  join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(status.close)
-            cmds = _QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command)
+            cmds = _QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command,
+                                join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(cmds.close)
-            self._watcher = LivelinessWatcher(self._session, keys.all_alive(self.bench), self._peer_changed)
+            self._watcher = LivelinessWatcher(self._session, keys.all_alive(self.bench), self._peer_changed,
+                                              join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(self._watcher.close)
             self._install_signals(stack)
             if self.launcher_pid is not None:

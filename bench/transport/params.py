@@ -17,7 +17,7 @@ from paramdoc import documented, param
 #: Fields that are times in seconds: each must be a finite number > 0.
 _SECONDS = (
     "query_timeout_s", "ready_timeout_s", "stop_grace_s", "down_timeout_s", "shutdown_timeout_s",
-    "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s",
+    "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s", "thread_join_timeout_s",
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
     "abort_timeout_s", "stall_timeout_s", "idle_poll_s",
@@ -111,6 +111,9 @@ class TransportParams:
     )
     shutdown_timeout_s: float = param(
         5.0, "s", "shutdown_bench: longest wait for the nodes of a bench to go."
+    )
+    thread_join_timeout_s: float = param(
+        2.0, "s", "Closing a liveliness watcher or a queryable waits this long for its thread."
     )
     # --- streams (bench.transport.streams) ---
     match_poll_s: float = param(
