@@ -219,7 +219,11 @@ def _check_type(dotted: str, default: Any, value: Any) -> Any:
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The effective configuration: defaults, then the TOML file ``path``, then ``overrides``."""
+    """The effective configuration: defaults, then the TOML file ``path``, then ``overrides``.
+
+    A tree that differs from the defaults is validated at once (every section built into its dataclass),
+    so a bad value fails here with a :class:`ConfigError` naming its dotted key, not in the middle of a run.
+    """
     tree = default_config()
     if path is not None:
         p = Path(path)
