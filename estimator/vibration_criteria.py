@@ -44,6 +44,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from paramdoc import documented, param
 
 #: One-third-octave bandwidth per centre frequency, B / fc = 2^(1/6) - 2^(-1/6) (base-2 bands).

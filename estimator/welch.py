@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import fft, signal
+
 from paramdoc import documented, param
 
 #: Window names accepted by :class:`WelchParams` (the paper's window only).

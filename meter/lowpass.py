@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
+
 from paramdoc import documented, param
 
 FILTER_KINDS = ("butter", "bessel", "cheby1")

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft, signal
 
-from stewart.params import CARTESIAN_AXES, check_scalar, frozen_array
 from paramdoc import documented, param, table
+from stewart.params import CARTESIAN_AXES, check_scalar, frozen_array
 
 PHASE_KINDS: tuple[str, ...] = ("schroeder", "random")
 #: Energy fraction of the impulse response left out of :func:`noise_gain` (its slowest pole's tail).

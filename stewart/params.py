@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from paramdoc import documented, param, table
 
 #: Names of the six Cartesian platform coordinates (Eq. 30), translations then rotations.
