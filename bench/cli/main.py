@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from bench.config import dumps, load_config
+from bench.config import load_config, render
 from bench.errors import ContractGroup
 from bench.options import config_option, json_option, model_option, out_option
 from bench.runs.models import nominal_model
@@ -37,8 +37,8 @@ def config() -> None:
 @config.command("show")
 @config_option
 def config_show(config_path: Path | None) -> None:
-    """Print the effective config as TOML (defaults merged with --config)."""
-    click.echo(dumps(load_config(config_path)), nl=False)
+    """Print the effective config as TOML (defaults merged with --config), every key with its doc and unit."""
+    click.echo(render(load_config(config_path)), nl=False)
 
 
 # ----------------------------------------------------------------------------------- model

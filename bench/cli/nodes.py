@@ -63,7 +63,7 @@ def up_command(ctx: click.Context, bench: str, config_path: Path | None, realtim
     path = None if config_path is None else config_path.resolve()
     # A LaunchError (port in use, a node that does not come up) is a failed run: bench.errors says so.
     bench_procs = launch({n: node_argv(n, bench, path, realtime) for n in NODE_NAMES}, bench, params=params,
-                         config_path=path, log_dir=log_dir)
+                         log_dir=log_dir)
     with bench_procs, ExitStack() as stack:
         click.echo(f"bench {bench!r} up: router on {bench_procs.rendezvous}; nodes "
                    + ", ".join(f"{p.name} (pid {p.proc.pid})" for p in bench_procs.processes))
@@ -98,10 +98,12 @@ def up_command(ctx: click.Context, bench: str, config_path: Path | None, realtim
 def down_command(bench: str, config_path: Path | None, connect: tuple[str, ...], listen: tuple[str, ...],
                  zenoh_config: Path | None) -> None:
     """Stop a running bench: cmd/shutdown to every node, the router last (none running: nothing to do)."""
+    from bench.config import transport_params
+
     from bench.transport.launcher import down
 
     # A CommandError (nodes still alive after the timeout) is a failed run: bench.errors says so.
-    stopped = down(bench, config_path=config_path, connect=list(connect) or None, listen=list(listen) or None,
+    stopped = down(bench, params=transport_params(config_path), connect=list(connect) or None, listen=list(listen) or None,
                    config_file=zenoh_config)
     click.echo(f"bench {bench!r}: " + (f"stopped {', '.join(sorted(stopped))}" if stopped else "nothing running"))
 
@@ -119,10 +121,10 @@ def tap_command(key: str, duration_s: float | None, max_blocks: int | None, conn
     """Watch the stream(s) KEY, e.g. cmfm/default/meter/sensors or 'cmfm/default/**'."""
     from bench.cli.tap import tap
     from bench.transport import keys
-    from bench.transport.session import load_params
+    from bench.config import transport_params
 
     if keys.bench_of(key) is None and not connect and zenoh_config is None:
         raise click.BadParameter(f"{key!r} names no bench (cmfm/<bench>/...): give --connect ENDPOINT",
                                  param_hint="KEY")
-    tap(key, list(connect) or None, duration_s, max_blocks, click.echo, params=load_params(config_path),
+    tap(key, list(connect) or None, duration_s, max_blocks, click.echo, params=transport_params(config_path),
         listen=list(listen) or None, config_file=zenoh_config)

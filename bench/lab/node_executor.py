@@ -38,21 +38,6 @@ from bench.transport.protocol import CommandError, RunState, decode_zenoh_reply
 from bench.transport.session import TransportParams, open_session
 from bench.transport.streams import StreamSubscriber, bench_subscriber
 
-POLL_S = 0.05
-"""Liveliness check interval during a run [s] (a lost node is reported within this plus the abort calls)."""
-STATUS_TIMEOUT_S = 0.5
-"""Timeout of one ``run_status`` query [s]: short, liveliness is the main watch."""
-CALL_POLL_S = 0.01
-"""Poll interval for a command's reply while watching liveliness [s]."""
-START_TIMEOUT_S = 30.0
-"""Timeout of ``cmd/start_run`` [s]: the node builds the run's models while the query waits."""
-RESULT_TIMEOUT_S = 30.0
-"""Timeout of the ``estimator/result`` query [s] (the matrix's upper triangle, ~9 MB at the defaults)."""
-ABORT_TIMEOUT_S = 0.5
-"""Timeout of each ``cmd/abort_run`` after a failure [s]."""
-STALL_TIMEOUT_S = 30.0
-"""Default: a run whose estimator makes no progress for this long is declared stalled [s]."""
-
 
 def node_argv(name: str, bench: str, config_path: str | Path | None, realtime: bool = False) -> list[str]:
     """Command line of one node process (``python -m bench.nodes NAME --bench BENCH [--config FILE]``)."""
@@ -80,13 +65,13 @@ class NodeExecutor:
     log_dir : path, optional
         Each process's output goes to ``<log_dir>/<node>.log``; default a temporary folder, removed on a
         clean exit and kept (and named in the error) otherwise.
-    stall_timeout_s : float
-        A run without estimator progress for this long fails [s].
+    stall_timeout_s : float, optional
+        A run without estimator progress for this long fails [s]; default ``[transport] stall_timeout_s``.
     """
 
     def __init__(self, cfg: Mapping[str, Any], bench: str | None = None, *, launch: bool = True,
                  realtime: bool = False, log_dir: str | Path | None = None,
-                 stall_timeout_s: float = STALL_TIMEOUT_S):
+                 stall_timeout_s: float | None = None):
         self.cfg = cfg
         self.bench = keys.check_name(bench or f"repro-{os.getpid()}", "bench name")
         self.params = build(TransportParams, cfg["transport"], "transport")
@@ -94,7 +79,8 @@ class NodeExecutor:
         self.launch = launch
         self.realtime = realtime
         self.log_dir = None if log_dir is None else Path(log_dir)
-        self.stall_timeout_s = float(stall_timeout_s)
+        self.stall_timeout_s = self.params.stall_timeout_s if stall_timeout_s is None else float(stall_timeout_s)
+        self.poll_s = self.params.run_poll_s
         self.launcher: Launcher | None = None
         self.session = None
         self.watcher: LivelinessWatcher | None = None
@@ -130,7 +116,7 @@ class NodeExecutor:
         self.config_path.write_text(dumps(self.cfg))
         logs = self.log_dir if self.log_dir is not None else self._tmp / "logs"
         self.launcher = launch({n: self.argv(n) for n in NODE_NAMES}, self.bench, params=self.params,
-                               config_path=self.config_path, log_dir=logs)
+                               log_dir=logs)
         self.session, self.watcher = self.launcher.session, self.launcher.watcher
         self._wait_idle(NODE_NAMES)
 
@@ -148,7 +134,7 @@ class NodeExecutor:
                 if time.monotonic() > deadline:
                     raise RunIncomplete(f"bench {self.bench!r}: node {name} not idle after "
                                         f"{self.params.ready_timeout_s} s")
-                time.sleep(POLL_S)
+                time.sleep(self.poll_s)
 
     def close(self, clean: bool = True) -> None:
         """Stop every process started here (nodes, then the router) and close the session."""
@@ -202,7 +188,7 @@ class NodeExecutor:
                 # Alive but not visible: give it the lease to come back (a stopped process resumes).
                 deadline = time.monotonic() + 2 * self.params.lease_ms / 1000
                 while name in self._missing() and p.proc.poll() is None and time.monotonic() < deadline:
-                    time.sleep(POLL_S)
+                    time.sleep(self.poll_s)
                 if name not in self._missing():
                     continue
                 p.proc.kill()
@@ -220,12 +206,11 @@ class NodeExecutor:
 
     # -------------------------------------------------------------- one run
     drives_source = False
-    poll_s = POLL_S
 
     def __call__(self, setup: LabSetup, spec: RunSpec, progress: Progress | None = None) -> RunResult:
         with self._run_lock:  # one run at a time per bench (concurrent callers wait)
             self.ensure_nodes()
-            return execute_run(self, setup, spec, progress, start_timeout_s=START_TIMEOUT_S)
+            return execute_run(self, setup, spec, progress, start_timeout_s=self.params.start_run_timeout_s)
 
     def subscriber(self, node: str, stream: str, **kwargs: Any) -> StreamSubscriber:
         """An observer's subscription to ``node/stream`` of this bench (e.g. the Rerun bridge)."""
@@ -246,16 +231,16 @@ class NodeExecutor:
             if reply is not None:
                 return decode_zenoh_reply(reply, what)
             self.check_alive(run_id)
-            time.sleep(CALL_POLL_S)
+            time.sleep(self.params.call_poll_s)
 
     def drive(self, progress: Progress | None) -> None:
         """The platform node streams by itself once started."""
 
     def result_bytes(self, run_id: str) -> bytes:
         key = keys.stream(self.bench, "estimator", RESULT_STREAM)
-        replies = list(self.session.get(key, payload=json.dumps({"run_id": run_id}), timeout=RESULT_TIMEOUT_S))
+        replies = list(self.session.get(key, payload=json.dumps({"run_id": run_id}), timeout=self.params.result_timeout_s))
         if not replies:
-            raise RuntimeError(f"no reply on {key} within {RESULT_TIMEOUT_S} s")
+            raise RuntimeError(f"no reply on {key} within {self.params.result_timeout_s} s")
         r = replies[0]
         if r.ok is None:
             decode_zenoh_reply(r, f"query {key}")  # raises CommandError naming the cause
@@ -279,7 +264,7 @@ class NodeExecutor:
         """``cmd/run_status`` of every node, queried at once (a congested router delays all replies alike);
         None for a node that did not answer this round (liveliness decides whether it is gone)."""
         pending = {name: self.session.get(keys.command(self.bench, name, "run_status"), payload="{}",
-                                          timeout=STATUS_TIMEOUT_S) for name in NODE_NAMES}
+                                          timeout=self.params.run_status_timeout_s) for name in NODE_NAMES}
         out: dict[str, dict[str, Any] | None] = {}
         for name, replies in pending.items():
             out[name] = None
@@ -299,6 +284,6 @@ class NodeExecutor:
                 continue
             try:
                 call(self.session, self.bench, name, "abort_run", {"run_id": run_id, "reason": reason[:500]},
-                     timeout_s=ABORT_TIMEOUT_S)
+                     timeout_s=self.params.abort_timeout_s)
             except CommandError:
                 pass

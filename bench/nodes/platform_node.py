@@ -26,11 +26,10 @@ from typing import Any
 from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
 from bench.nodes.graph import StreamRates
 from bench.runs.setup import make_platform_stage
+from bench.transport.params import TransportParams
 
 log = logging.getLogger(__name__)
 
-IDLE_POLL_S = 0.1
-"""How often the idle main loop looks for a stop request [s]."""
 
 
 class PlatformNode(RunNode):
@@ -38,9 +37,12 @@ class PlatformNode(RunNode):
 
     name = "platform"
 
-    def __init__(self, node: Bus, rates: StreamRates, realtime: bool = False):
+    def __init__(self, node: Bus, rates: StreamRates, realtime: bool = False,
+                 idle_poll_s: float = TransportParams.idle_poll_s):
         super().__init__(node, rates)
         self.realtime = realtime
+        self.idle_poll_s = idle_poll_s
+        """How often the idle main loop looks for a stop request [s] (``[transport] idle_poll_s``)."""
         self._queue: queue.Queue[tuple[RunRecord, Any]] = queue.Queue()
         self._abort_event = threading.Event()
         self.on_progress: Callable[[int], None] | None = None
@@ -60,7 +62,7 @@ class PlatformNode(RunNode):
         """Serve runs until the node is asked to stop."""
         while not self.node.stopping:
             try:
-                run, stage = self._queue.get(timeout=IDLE_POLL_S)
+                run, stage = self._queue.get(timeout=self.idle_poll_s)
             except queue.Empty:
                 continue
             self._serve(run, stage)
@@ -135,7 +137,7 @@ def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh
     from bench.nodes.runner import open_node
 
     with open_node("platform", bench, connect, listen, zenoh_config, config) as (node, rates):
-        p = PlatformNode(node, rates, realtime)
+        p = PlatformNode(node, rates, realtime, node.params.idle_poll_s)
         p.ready()
         p.loop()
     return 0

@@ -56,18 +56,10 @@ log = logging.getLogger(__name__)
 
 LAUNCHER_PID_ENV = "CMFM_LAUNCHER_PID"
 """Set by the launcher to its pid: a node stops by itself when that process no longer exists."""
-PARENT_POLL_S = 0.5
-"""Interval of the launcher-process check [s]."""
 SHUTDOWN = "shutdown"
 """Built-in command of every node: reply, then stop."""
-SHUTDOWN_DELAY_S = 0.05
-"""Delay between the reply to ``cmd/shutdown`` and the stop request, so the reply leaves first [s]."""
-GONE_POLL_S = 0.1
-"""Poll interval while waiting for liveliness tokens to disappear [s]."""
 ROUTER_ADMIN = "@/*/router"
 """Admin-space key of the zenoh routers (read-only, enabled on the bench's router), used by :meth:`Node.flush`."""
-RESEND_S = 1.0
-"""Interval between repeated shutdown commands to a node that is still alive [s]."""
 
 CommandHandler = Callable[[dict[str, Any]], Any]
 BytesHandler = Callable[[dict[str, Any]], bytes]
@@ -76,12 +68,15 @@ BytesHandler = Callable[[dict[str, Any]], bytes]
 class LivelinessWatcher:
     """Track the liveliness tokens matching ``key_expr`` (with history) on a thread of its own.
 
-    ``on_change(key, alive)`` is called on that thread for every token that appears or disappears.
+    ``on_change(key, alive)`` is called on that thread for every token that appears or disappears;
+    :meth:`close` waits at most ``join_timeout_s`` [s] for the thread.
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str,
-                 on_change: Callable[[str, bool], None] | None = None, capacity: int = 64):
+                 on_change: Callable[[str, bool], None] | None = None, capacity: int = 64,
+                 join_timeout_s: float = TransportParams.thread_join_timeout_s):
         self.key_expr = key_expr
+        self.join_timeout_s = join_timeout_s
         self.on_change = on_change
         self._alive: set[str] = set()
         self._cond = threading.Condition()
@@ -122,7 +117,7 @@ class LivelinessWatcher:
         if self._sub is not None:
             self._sub.undeclare()
             self._sub = None
-            self._thread.join(2.0)
+            self._thread.join(self.join_timeout_s)
 
 
 def _process_exists(pid: int | None) -> bool:
@@ -233,13 +228,16 @@ class Node:
         try:
             self._session = stack.enter_context(open_session(self.params, self.bench, **self._session_args))
             stack.callback(self._close_streams)
-            status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status)
+            status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status,
+                                 join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(status.close)
-            cmds = QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command)
+            cmds = QueryServer(self._session, keys.commands(self.bench, self.name), self._serve_command,
+                               join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(cmds.close)
             for stream, handler in self._queryables.items():
                 self._serve_queryable(stack, stream, handler)
-            self._watcher = LivelinessWatcher(self._session, keys.all_alive(self.bench), self._peer_changed)
+            self._watcher = LivelinessWatcher(self._session, keys.all_alive(self.bench), self._peer_changed,
+                                              join_timeout_s=self.params.thread_join_timeout_s)
             stack.callback(self._watcher.close)
             self._install_signals(stack)
             if self.launcher_pid is not None:
@@ -304,7 +302,7 @@ class Node:
         self.request_stop(f"signal {signal.Signals(signum).name}")
 
     def _watch_launcher(self) -> None:
-        while not self.stop_event.wait(PARENT_POLL_S):
+        while not self.stop_event.wait(self.params.parent_poll_s):
             if not _process_exists(self.launcher_pid):
                 self.request_stop(f"launcher process {self.launcher_pid} is gone")
 
@@ -313,6 +311,7 @@ class Node:
                   **kwargs: Any) -> StreamPublisher:
         """A :class:`StreamPublisher` on ``cmfm/<bench>/<node>/<stream>``, closed with the node and
         reported in its status."""
+        kwargs.setdefault("params", self.params)
         pub = StreamPublisher(self.session, keys.stream(self.bench, self.name, stream), channels, units, fs_hz,
                               **kwargs)
         self._publishers.append(pub)
@@ -321,7 +320,7 @@ class Node:
     def subscriber(self, node: str, stream: str, **kwargs: Any) -> StreamSubscriber:
         """A :class:`StreamSubscriber` on another node's stream ``cmfm/<bench>/<node>/<stream>``, closed
         with this node and reported in its status (capacity defaults to the config's)."""
-        kwargs.setdefault("capacity", self.params.subscriber_capacity)
+        kwargs.setdefault("params", self.params)
         sub = StreamSubscriber(self.session, keys.stream(self.bench, node, stream), **kwargs)
         self._subscribers.append(sub)
         return sub
@@ -390,7 +389,8 @@ class Node:
 
     def _serve_queryable(self, stack: ExitStack, stream: str, handler: BytesHandler) -> None:
         server = QueryServer(self.session, keys.stream(self.bench, self.name, stream),
-                             lambda key, raw: self._serve_bytes(key, raw, handler))
+                             lambda key, raw: self._serve_bytes(key, raw, handler),
+                             join_timeout_s=self.params.thread_join_timeout_s)
         stack.callback(server.close)
 
     def _serve_status(self, key: str, raw: bytes | None) -> Served:
@@ -419,13 +419,13 @@ class Node:
     def _cmd_shutdown(self, payload: dict[str, Any]) -> dict[str, Any]:
         reason = payload.get("reason", "cmd/shutdown")
         # Stop after the reply has gone out: the main loop sees the event and leaves the with block.
-        threading.Timer(SHUTDOWN_DELAY_S, self.request_stop, args=(str(reason),)).start()
+        threading.Timer(self.params.shutdown_delay_s, self.request_stop, args=(str(reason),)).start()
         return {"stopping": True}
 
 
 # ---------------------------------------------------------------------- client side
 def call(session: zenoh.Session, bench: str, node: str, command: str,
-         payload: Mapping[str, Any] | None = None, *, timeout_s: float = 2.0) -> Any:
+         payload: Mapping[str, Any] | None = None, *, timeout_s: float = TransportParams.query_timeout_s) -> Any:
     """Run ``command`` on ``node`` and return its result.
 
     Raises
@@ -441,7 +441,7 @@ def call(session: zenoh.Session, bench: str, node: str, command: str,
     return decode_zenoh_reply(replies[0], what)
 
 
-def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: float = 2.0) -> dict[str, Any]:
+def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: float = TransportParams.query_timeout_s) -> dict[str, Any]:
     """The status of one node (CommandError if it does not answer)."""
     what = f"status of node {node!r} of bench {bench!r}"
     replies = list(session.get(keys.status(bench, node), timeout=timeout_s))
@@ -450,7 +450,7 @@ def get_status(session: zenoh.Session, bench: str, node: str, *, timeout_s: floa
     return decode_zenoh_status(replies[0], what)
 
 
-def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -> dict[str, dict[str, Any]]:
+def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = TransportParams.query_timeout_s) -> dict[str, dict[str, Any]]:
     """The status of every node of a bench that answers within ``timeout_s``, by node name."""
     out: dict[str, dict[str, Any]] = {}
     for reply in session.get(keys.all_status(bench), target=zenoh.QueryTarget.ALL,
@@ -461,7 +461,7 @@ def all_status(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) ->
     return out
 
 
-def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -> set[str]:
+def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = TransportParams.query_timeout_s) -> set[str]:
     """Names of the nodes of a bench whose liveliness token is visible now."""
     names = set()
     for reply in session.liveliness().get(keys.all_alive(bench), timeout=timeout_s):
@@ -470,24 +470,26 @@ def alive_nodes(session: zenoh.Session, bench: str, *, timeout_s: float = 2.0) -
     return names
 
 
-def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float = 5.0,
-                   reason: str = "bench down") -> set[str]:
+def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float | None = None,
+                   reason: str = "bench down", params: TransportParams | None = None) -> set[str]:
     """Send ``cmd/shutdown`` to every node of ``bench`` and wait until their tokens are gone.
 
     The nodes go first and the router last: a router that stopped at once could drop the shutdown
     queries it is still forwarding. A node that is still alive is sent the command again every
-    :data:`RESEND_S`. Works from any session connected to the bench (any machine). Returns the names of
+    ``params.shutdown_resend_s``. Works from any session connected to the bench (any machine). Returns the names of
     the nodes that acknowledged (empty when nothing was running).
 
     Raises
     ------
     CommandError
-        naming the nodes still alive after ``timeout_s``.
+        naming the nodes still alive after ``timeout_s`` (default ``params.shutdown_timeout_s``; ``params``
+        default: ``TransportParams()``).
     """
-    deadline = time.monotonic() + timeout_s
+    params = params or TransportParams()
+    deadline = time.monotonic() + (params.shutdown_timeout_s if timeout_s is None else timeout_s)
 
     def remaining() -> float:
-        return max(GONE_POLL_S, deadline - time.monotonic())
+        return max(params.gone_poll_s, deadline - time.monotonic())
 
     acked: set[str] = set()
     nodes = alive_nodes(session, bench, timeout_s=remaining())
@@ -501,11 +503,11 @@ def shutdown_bench(session: zenoh.Session, bench: str, *, timeout_s: float = 5.0
             if now >= next_send:
                 for node in sorted(pending):
                     try:
-                        call(session, bench, node, SHUTDOWN, {"reason": reason}, timeout_s=min(remaining(), RESEND_S))
+                        call(session, bench, node, SHUTDOWN, {"reason": reason}, timeout_s=min(remaining(), params.shutdown_resend_s))
                         acked.add(node)
                     except CommandError as exc:
                         log.info("shutdown of %s: %s", node, exc)
-                next_send = time.monotonic() + RESEND_S
-            time.sleep(GONE_POLL_S)
+                next_send = time.monotonic() + params.shutdown_resend_s
+            time.sleep(params.gone_poll_s)
             pending &= alive_nodes(session, bench, timeout_s=remaining())
     return acked

@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from bench.transport.params import TransportParams
+
 log = logging.getLogger(__name__)
 
 
@@ -139,8 +141,9 @@ class QueryServer:
     """
 
     def __init__(self, session: zenoh.Session, key_expr: str, serve: Callable[[str, bytes | None], Served],
-                 capacity: int = 16):
+                 capacity: int = 16, join_timeout_s: float = TransportParams.thread_join_timeout_s):
         self._serve = serve
+        self.join_timeout_s = join_timeout_s
         self._queryable = session.declare_queryable(key_expr, zenoh.handlers.FifoChannel(capacity))
         self._thread = threading.Thread(target=self._drain, args=(self._queryable.handler,),
                                         name=f"queryable {key_expr}", daemon=True)
@@ -174,7 +177,7 @@ class QueryServer:
             self._queryable.undeclare()
             self._queryable = None
             if threading.current_thread() is not self._thread:
-                self._thread.join(2.0)
+                self._thread.join(self.join_timeout_s)
 
 
 # ----------------------------------------------------------------------------------- dataclass <-> JSON
