@@ -12,18 +12,10 @@
 - :mod:`bench.transport.router`, :mod:`bench.transport.demo`: the rendezvous router and a synthetic
   stream node, both runnable with ``python -m``.
 
+- :mod:`bench.transport.params`: the ``[transport]`` parameters (no zenoh import: config tools load it).
+- :mod:`bench.transport.protocol`: run states, the reply envelope, the query server, dataclass <-> JSON.
+
+Nothing is imported here, so that importing the parameters does not need zenoh.
+
 ``docs/topics.md`` documents the keys and the payload for subscribers in other languages.
 """
-
-from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
-from bench.transport.launcher import LaunchError, Launcher, down, launch
-from bench.transport.node import CommandError, Node, all_status, alive_nodes, call, get_status, shutdown_bench
-from bench.transport.session import TransportParams, open_session, rendezvous_endpoint, session_config
-from bench.transport.streams import StreamCounters, StreamPublisher, StreamSubscriber
-
-__all__ = [
-    "Block", "BlockError", "CommandError", "Fault", "Gap", "LaunchError", "Launcher", "Node", "StreamChecker",
-    "StreamCounters", "StreamPublisher", "StreamSubscriber", "TransportParams", "all_status", "alive_nodes",
-    "call", "decode_block", "down", "encode_block", "get_status", "launch", "open_session",
-    "rendezvous_endpoint", "session_config", "shutdown_bench",
-]
