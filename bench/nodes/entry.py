@@ -14,6 +14,8 @@ from pathlib import Path
 
 import click
 
+from bench.nodes.graph import node_help
+
 from bench.errors import ContractGroup, needs
 from bench.options import bench_option, config_option, realtime_option, transport_options
 
@@ -22,7 +24,7 @@ def _str(path: Path | None) -> str | None:
     return None if path is None else str(path)
 
 
-@click.command("platform")
+@click.command("platform", help=node_help("platform"))
 @bench_option
 @transport_options
 @config_option
@@ -31,13 +33,12 @@ def _str(path: Path | None) -> str | None:
 @needs("zenoh")
 def platform_command(ctx: click.Context, bench: str, connect: tuple[str, ...], listen: tuple[str, ...],
                      zenoh_config: Path | None, config_path: Path | None, realtime: bool) -> None:
-    """Run the platform node: excitation, Stewart platform, accelerometers -> platform/casing, /accelerometers."""
     from bench.nodes.platform_node import serve
 
     ctx.exit(serve(bench, list(connect), list(listen), _str(zenoh_config), _str(config_path), realtime))
 
 
-@click.command("meter")
+@click.command("meter", help=node_help("meter"))
 @bench_option
 @transport_options
 @config_option
@@ -45,13 +46,12 @@ def platform_command(ctx: click.Context, bench: str, connect: tuple[str, ...], l
 @needs("zenoh")
 def meter_command(ctx: click.Context, bench: str, connect: tuple[str, ...], listen: tuple[str, ...],
                   zenoh_config: Path | None, config_path: Path | None) -> None:
-    """Run the meter node: platform/casing -> meter/sensors, /casing_accelerometers, /drive, /phase."""
     from bench.nodes.meter_node import serve
 
     ctx.exit(serve(bench, list(connect), list(listen), _str(zenoh_config), _str(config_path)))
 
 
-@click.command("estimator")
+@click.command("estimator", help=node_help("estimator"))
 @bench_option
 @transport_options
 @config_option
@@ -59,7 +59,6 @@ def meter_command(ctx: click.Context, bench: str, connect: tuple[str, ...], list
 @needs("zenoh")
 def estimator_command(ctx: click.Context, bench: str, connect: tuple[str, ...], listen: tuple[str, ...],
                       zenoh_config: Path | None, config_path: Path | None) -> None:
-    """Run the estimator node: accelerometers + meter streams -> Welch spectra, Delta-phi statistics."""
     from bench.nodes.estimator_node import serve
 
     ctx.exit(serve(bench, list(connect), list(listen), _str(zenoh_config), _str(config_path)))

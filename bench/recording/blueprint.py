@@ -27,8 +27,10 @@ views have no axes.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import rerun.blueprint as rrb
+if TYPE_CHECKING:  # the entity names need no rerun: the dataflow graph and the CLI import them
+    import rerun.blueprint as rrb
 
 #: The run's time axis [s], a Rerun duration timeline.
 TIMELINE = "time"
@@ -73,6 +75,8 @@ DEFAULT_SPECTRUM_VIEWS: tuple[str, ...] = (
 
 
 def _series(origin: str, name: str, time_window_s: float) -> rrb.TimeSeriesView:
+    import rerun.blueprint as rrb
+
     ranges = None
     if time_window_s > 0:
         ranges = rrb.VisibleTimeRange(
@@ -101,6 +105,8 @@ def build_blueprint(
     time_window_s
         Time series views show this window before the time cursor [s]; 0 shows the whole run.
     """
+    import rerun.blueprint as rrb
+
     if time_window_s < 0:
         raise ValueError(f"time_window_s must be >= 0, got {time_window_s!r}")
     platform = rrb.Horizontal(

@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from bench.config import ConfigError, build
+from bench.config import MODEL_NAMES, ConfigError, build
 from meter.modal import ModalModel
 from meter.paper_model import PaperModelParams, paper_model
 
-MODEL_NAMES = ("paper", "fem")
+__all__ = ["MODEL_NAMES", "nominal_model"]
 
 
 def nominal_model(cfg: Mapping[str, Any], name: str | None = None) -> ModalModel:

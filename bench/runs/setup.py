@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from bench.config import ConfigError, build
+from bench.runs.experiment_params import ExperimentsParams
 from bench.runs.models import nominal_model
 from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
 from estimator.welch import WelchParams
@@ -143,6 +144,7 @@ class LabSetup:
     """Everything built once from the config: parameters, nominal and as-built models, S."""
 
     cfg: Mapping[str, Any]
+    experiments: ExperimentsParams
     fs_hz: float
     duration_s: float
     block_size: int
@@ -161,20 +163,21 @@ class LabSetup:
 
 
 def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_size: int | None = None) -> LabSetup:
-    """Build and validate everything a campaign needs from the config tree."""
-    ex = cfg["experiments"]
-    fs = float(ex["fs_hz"])
-    duration = float(ex["duration_s"] if duration_s is None else duration_s)
-    block = int(ex["block_size"] if block_size is None else block_size)
+    """Build and validate everything a campaign needs from the config tree (``duration_s`` [s] and
+    ``block_size`` override ``[experiments]``)."""
+    ex = build(ExperimentsParams, cfg["experiments"], "experiments")
+    fs = ex.fs_hz
+    duration = float(ex.duration_s if duration_s is None else duration_s)
+    block = ex.block_size if block_size is None else block_size
     if not (math.isfinite(fs) and fs > 0):
         raise ConfigError(f"experiments.fs_hz must be positive, got {fs}")
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"experiments.duration_s (or --duration) must be positive, got {duration}")
-    if block < 1:
+    if isinstance(block, bool) or not isinstance(block, int) or block < 1:
         raise ConfigError(f"experiments.block_size must be a positive integer, got {block}")
-    discard = int(round(float(ex["discard_s"]) * fs))
+    discard = int(round(ex.discard_s * fs))
     if discard < 0 or discard >= duration * fs:
-        raise ConfigError(f"experiments.discard_s = {ex['discard_s']} must lie in [0, duration {duration} s)")
+        raise ConfigError(f"experiments.discard_s = {ex.discard_s} must lie in [0, duration {duration} s)")
     platform = build(PlatformParams, cfg["platform"], "platform")
     excitation = build(ExcitationParams, cfg["excitation"], "excitation")
     for name, f_hi in (("excitation.multisine.f_max_hz", excitation.multisine.f_max_hz),
@@ -190,8 +193,8 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     as_built = as_built_model(hardware_base, build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built"))
     drive = build(DriveParams, cfg["meter"]["drive"], "meter.drive")
     return LabSetup(
-        cfg=cfg, fs_hz=fs, duration_s=duration, block_size=block, discard_samples=discard,
-        flow_kg_s=float(ex["flow_kg_s"]), platform=platform, excitation=excitation, welch=welch,
+        cfg=cfg, experiments=ex, fs_hz=fs, duration_s=duration, block_size=block, discard_samples=discard,
+        flow_kg_s=ex.flow_kg_s, platform=platform, excitation=excitation, welch=welch,
         lowpass=build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass"), drive=drive,
         demodulator=build(DemodulatorParams, cfg["meter"]["demodulator"], "meter.demodulator"),
         sensors=build(SensorNoiseParams, cfg["meter"]["sensors"], "meter.sensors"),
@@ -204,46 +207,28 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
 
 def campaign_runs(setup: LabSetup) -> list[RunSpec]:
     """The campaign's runs in order, with their excitation levels solved from the config targets."""
-    ex = setup.cfg["experiments"]
+    ex = setup.experiments
     rnd = setup.excitation.random
     runs: list[RunSpec] = []
-    single = ex["single_direction"]
-    if len(single["directions"]) != len(single["force_rms"]):
-        raise ConfigError("experiments.single_direction: directions and force_rms differ in length")
-    for k, (direction, level) in enumerate(zip(single["directions"], single["force_rms"], strict=True)):
-        if direction not in CARTESIAN_AXES:
-            raise ConfigError(f"experiments.single_direction.directions: unknown direction {direction!r} "
-                              f"(known: {', '.join(CARTESIAN_AXES)})")
+    single = ex.single_direction
+    for k, (direction, level) in enumerate(zip(single.directions, single.force_rms, strict=True)):
         force = np.zeros(6)
-        force[CARTESIAN_AXES.index(direction)] = float(level)
-        runs.append(RunSpec(f"single_{direction}", "single", bool(single["drive_on"]), "random", force, None,
+        force[CARTESIAN_AXES.index(direction)] = level
+        runs.append(RunSpec(f"single_{direction}", RunKind.SINGLE, single.drive_on, Excitation.RANDOM, force, None,
                             rnd.seed + 10 * k))
-    bb = ex["broadband"]
-    runs.append(RunSpec("broadband", "broadband", bool(bb["drive_on"]), "multisine", None,
-                        _six("experiments.broadband.casing_rms", bb["casing_rms"]), setup.excitation.multisine.seed))
-    t2 = ex["table2"]
-    a_z, a_y = t2["a_z_rms_m_s2"], t2["a_y_rms_m_s2"]
-    if len(a_z) != len(a_y):
-        raise ConfigError("experiments.table2: a_z_rms_m_s2 and a_y_rms_m_s2 differ in length")
-    if t2["excitation"] not in ("random", "multisine"):
-        raise ConfigError(f"experiments.table2.excitation must be 'random' or 'multisine', got {t2['excitation']!r}")
-    gains = casing_variance_gains(setup.platform, rnd, setup.fs_hz) if t2["excitation"] == "random" else None
-    for k, (az, ay) in enumerate(zip(a_z, a_y, strict=True)):
-        rot = float(t2["rotation_per_a_y_per_m"]) * ay
-        target = np.array([float(t2["a_x_per_a_y"]) * ay, ay, az, rot, rot, rot])
-        if np.any(target < 0):
-            raise ConfigError(f"experiments.table2: negative level in experiment {k + 1}: {target}")
-        seed = rnd.seed + int(t2["seed_stride"]) * (k + 1)
+    bb = ex.broadband
+    runs.append(RunSpec("broadband", RunKind.BROADBAND, bb.drive_on, Excitation.MULTISINE, None,
+                        np.asarray(bb.casing_rms), setup.excitation.multisine.seed))
+    t2 = ex.table2
+    excitation = Excitation(t2.excitation)
+    gains = casing_variance_gains(setup.platform, rnd, setup.fs_hz) if excitation is Excitation.RANDOM else None
+    for k, (az, ay) in enumerate(zip(t2.a_z_rms_m_s2, t2.a_y_rms_m_s2, strict=True)):
+        rot = t2.rotation_per_a_y_per_m * ay
+        target = np.array([t2.a_x_per_a_y * ay, ay, az, rot, rot, rot])
+        seed = rnd.seed + t2.seed_stride * (k + 1)
         force = random_force_levels(gains, target) if gains is not None else None
-        runs.append(RunSpec(f"table2_{k + 1}", "table2", True, t2["excitation"], force, target, seed, k + 1))
+        runs.append(RunSpec(f"table2_{k + 1}", RunKind.TABLE2, True, excitation, force, target, seed, k + 1))
     return runs
-
-
-def _six(name: str, values) -> np.ndarray:
-    arr = np.asarray(values, dtype=float)
-    if arr.shape != (6,) or np.any(~np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"{name} must be 6 non-negative numbers, got {values!r}")
-    return arr
 
 
 # ----------------------------------------------------------------------------------------- one run

@@ -204,7 +204,7 @@ def test_a_run_at_another_sample_rate_than_the_nodes_is_refused(bench_a):
 
 @pytest.mark.parametrize("override, message", [
     ({"experiments": {"duration_s": -2.0}}, "duration_s .*must be positive, got -2.0"),
-    ({"experiments": {"single_direction": {"directions": ["y", "w", "theta_z"]}}}, "unknown direction 'w'"),
+    ({"experiments": {"single_direction": {"directions": ["y", "w", "theta_z"]}}}, r"experiments.single_direction.directions must be among x, y, z.*got \('y', 'w'"),
     ({"experiments": {"fs_hz": 1000.0}}, "not below Nyquist"),
 ])
 def test_invalid_config_fails_before_any_process_starts(tmp_path, override, message):
