@@ -35,7 +35,7 @@ from bench.transport import keys
 from bench.transport.launcher import Launcher, LaunchError, launch
 from bench.transport.node import LivelinessWatcher, call, get_status
 from bench.transport.protocol import CommandError, RunState, decode_zenoh_reply
-from bench.transport.session import TransportParams, open_session
+from bench.transport.session import TransportParams, open_session, rendezvous_endpoint
 from bench.transport.streams import StreamSubscriber, bench_subscriber
 
 
@@ -104,7 +104,12 @@ class NodeExecutor:
 
     def _open(self) -> None:
         if not self.launch:
-            self.session = self._stack.enter_context(open_session(self.params, self.bench, mode="client"))
+            try:
+                session = open_session(self.params, self.bench, mode="client")
+            except RuntimeError:
+                raise RunIncomplete(f"bench {self.bench!r}: no router at {rendezvous_endpoint(self.params, self.bench)} "
+                                    f"(start the bench with `bench up --bench {self.bench}`)") from None
+            self.session = self._stack.enter_context(session)
             self.watcher = LivelinessWatcher(self.session, keys.all_alive(self.bench))
             self._stack.callback(self.watcher.close)
             if not self.watcher.wait(lambda alive: self._want() <= alive, self.params.ready_timeout_s):
