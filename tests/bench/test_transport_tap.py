@@ -71,3 +71,11 @@ def test_cli_decoder_line():
     assert (line["seq"], line["first_sample"], line["n_samples"], line["run_id"]) == (4, 8, 2, "r7")
     assert line["channels"]["a"] == {"unit": "V", "mean": 2.0, "min": 1.0, "max": 3.0}
     assert json.loads(cli_decoder("k", b"junk"))["fault"] == "truncated"
+
+
+def test_the_zenoh_cli_decoder_is_registered_as_an_entry_point():
+    """zenoh-cli 0.7 loads ``--decoder NAME`` from the entry-point group ``zenoh_cli.codecs.decoders``."""
+    from importlib.metadata import entry_points
+
+    (ep,) = [e for e in entry_points(group="zenoh_cli.codecs.decoders") if e.name == "cmfm"]
+    assert ep.load() is cli_decoder
