@@ -80,14 +80,38 @@ def up_command(ctx: click.Context, bench: str, config_path: Path | None, realtim
                 click.echo(f"bench up: {exc}; running without Rerun", err=True)
         click.echo(f"stop with Ctrl-C or `bench down --bench {bench}`")
         try:
-            exited = bench_procs.wait()
+            supervise(bench_procs, bench)
         except KeyboardInterrupt:
             click.echo("stopping")
             return
-    bad = [p for p in exited if p.proc.returncode != 0]
-    if bad:
-        raise RunFailed(bad[0].describe_exit())
     click.echo(f"bench {bench!r} down")
+
+
+def supervise(bench_procs, bench: str) -> None:
+    """Keep a bench up: a node that dies is restarted once (one line); a second death, the router's, or a
+    restart that fails stops the bench (RunFailed, one line). Returns when every process stopped cleanly
+    (``bench down``)."""
+    from bench.transport.keys import ROUTER_NODE
+    from bench.transport.launcher import LaunchError
+
+    restarted: set[str] = set()
+    while True:
+        exited = bench_procs.wait()
+        if all(p.proc.returncode == 0 for p in exited):  # cmd/shutdown: the bench is going down
+            return
+        for p in exited:
+            if p.proc.returncode == 0:
+                continue
+            if p.name == ROUTER_NODE or p.name in restarted:
+                again = " again" if p.name in restarted else ""
+                raise RunFailed(f"bench {bench!r} stopped: {p.describe_exit()}{again}")
+            try:
+                new = bench_procs.restart(p.name)
+                bench_procs.wait_ready([p.name])
+            except LaunchError as exc:
+                raise RunFailed(f"bench {bench!r} stopped: {p.describe_exit()}; restart failed: {exc}") from None
+            restarted.add(p.name)
+            click.echo(f"bench {bench!r}: {p.describe_exit()}; restarted once (pid {new.proc.pid})", err=True)
 
 
 @click.command("down")

@@ -196,11 +196,10 @@ class NodeExecutor:
                     time.sleep(self.poll_s)
                 if name not in self._missing():
                     continue
-                p.proc.kill()
-                p.proc.wait()
-            if p is not None:
-                la.processes.remove(p)  # Launcher.start refuses a name it has already started
-            la.start(name, self.argv(name))
+            if p is None:
+                la.start(name, self.argv(name))
+            else:
+                la.restart(name)
             restart.append(name)
         if restart:
             try:

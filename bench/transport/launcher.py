@@ -158,6 +158,17 @@ class Launcher:
         log.info("started node %s (pid %d)", name, proc.pid)
         return node
 
+    def restart(self, name: str) -> NodeProcess:
+        """Start node ``name`` again with its command line, after its process exited (or was killed)."""
+        old = [p for p in self.processes if p.name == name]
+        if not old:
+            raise LaunchError(f"node {name!r} was never started")
+        if old[-1].proc.poll() is None:
+            old[-1].proc.kill()
+            old[-1].proc.wait()
+        self.processes.remove(old[-1])
+        return self.start(name, old[-1].argv)
+
     def wait_ready(self, names: Sequence[str], timeout_s: float | None = None) -> None:
         """Wait until the liveliness token of every node in ``names`` is visible.
 
