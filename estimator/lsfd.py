@@ -39,13 +39,17 @@ def modal_basis(f_hz: np.ndarray, poles: np.ndarray) -> np.ndarray:
                            1j / jw[:, None] ** 2], axis=1)
 
 
-def _real_lstsq(basis: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Real x minimising ||basis x - rhs|| (complex basis and rhs), with column scaling."""
+def _real_lstsq(basis: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Real x minimising ||basis x - rhs|| (complex basis, rhs (n_f,) or (n_f, k)), and (A^T A)^-1."""
     a_r = np.concatenate([basis.real, basis.imag])
     scale = np.linalg.norm(a_r, axis=0)
     scale[scale == 0] = 1.0
     b_r = np.concatenate([rhs.real, rhs.imag])
-    return np.linalg.lstsq(a_r / scale, b_r, rcond=None)[0] / (scale if b_r.ndim == 1 else scale[:, None])
+    a_s = a_r / scale
+    x = np.linalg.lstsq(a_s, b_r, rcond=None)[0]
+    x = x / (scale if b_r.ndim == 1 else scale[:, None])
+    cov = np.linalg.pinv(a_s.T @ a_s) / np.outer(scale, scale)
+    return x, cov
 
 
 def lsfd(
@@ -53,7 +57,7 @@ def lsfd(
     h: np.ndarray,
     poles: np.ndarray,
     sigma: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Least-squares frequency-domain residues of given poles, with upper and lower residuals.
 
     Parameters
@@ -71,6 +75,9 @@ def lsfd(
     -------
     residues : ndarray, shape (n_modes, n_out, n_in), complex
         R_n [unit_o / unit_i rad/s].
+    residue_std : ndarray, shape (n_modes, n_out, n_in)
+        Standard error of each residue, ``sqrt(var Re R + var Im R)``, from the linear least-squares
+        covariance scaled by the weighted residual of its FRF [unit_o / unit_i rad/s].
     upper_residual, lower_residual : ndarray, shape (n_out, n_in), complex
         UR [unit_o / unit_i] and LR [unit_o / unit_i (rad/s)^2].
     fit_error : ndarray, shape (n_out, n_in)
@@ -79,21 +86,62 @@ def lsfd(
     hh = np.asarray(h, dtype=complex)
     n_out, n_in, n_f = hh.shape
     basis = modal_basis(f_hz, poles)
-    n_m = basis.shape[1] // 2 - 2
-    x = np.zeros((n_out, n_in, basis.shape[1]))
+    n_b = basis.shape[1]
+    n_m = n_b // 2 - 2
+    x = np.zeros((n_out, n_in, n_b))
+    var = np.zeros((n_out, n_in, n_b))
     if sigma is None:  # one solve for all FRFs
-        x[...] = _real_lstsq(basis, hh.reshape(-1, n_f).T).T.reshape(n_out, n_in, -1)
+        xx, cov = _real_lstsq(basis, hh.reshape(-1, n_f).T)
+        x[...] = xx.T.reshape(n_out, n_in, -1)
+        var[...] = np.diag(cov)
     else:
         for o in range(n_out):
             for i in range(n_in):
                 w = 1.0 / sigma[o, i]
-                x[o, i] = _real_lstsq(basis * w[:, None], hh[o, i] * w)
+                x[o, i], cov = _real_lstsq(basis * w[:, None], hh[o, i] * w)
+                var[o, i] = np.diag(cov)
     model = np.einsum("fb,oib->oif", basis, x)
     w = np.ones(hh.shape) if sigma is None else 1.0 / np.asarray(sigma)
+    resid = np.linalg.norm((hh - model) * w, axis=2)
     den = np.linalg.norm(hh * w, axis=2)
-    err = np.linalg.norm((hh - model) * w, axis=2) / np.where(den > 0, den, 1.0)
+    err = resid / np.where(den > 0, den, 1.0)
+    s2 = resid**2 / max(2 * n_f - n_b, 1)
+    var = np.maximum(var, 0.0) * s2[:, :, None]
     residues = np.moveaxis(x[..., :n_m] + 1j * x[..., n_m:2 * n_m], 2, 0)
-    return residues, x[..., 2 * n_m] + 1j * x[..., 2 * n_m + 1], x[..., 2 * n_m + 2] + 1j * x[..., 2 * n_m + 3], err
+    residue_std = np.moveaxis(np.sqrt(var[..., :n_m] + var[..., n_m:2 * n_m]), 2, 0)
+    ur = x[..., 2 * n_m] + 1j * x[..., 2 * n_m + 1]
+    lr = x[..., 2 * n_m + 2] + 1j * x[..., 2 * n_m + 3]
+    return residues, residue_std, ur, lr, err
+
+
+def modal_model(f_hz: np.ndarray, poles: np.ndarray, residues: np.ndarray, upper_residual: np.ndarray,
+                lower_residual: np.ndarray) -> np.ndarray:
+    """The modal model H (n_out, n_in, n_f) of the module docstring at the frequencies ``f_hz`` [Hz]."""
+    jw = 1j * 2 * np.pi * np.asarray(f_hz, dtype=float)[None, None, :]
+    lam = np.asarray(poles, dtype=complex).ravel()
+    h = upper_residual[:, :, None] + lower_residual[:, :, None] / jw**2
+    for n in range(lam.size):
+        r = residues[n][:, :, None]
+        h = h + r / (jw - lam[n]) + np.conj(r) / (jw - np.conj(lam[n]))
+    return h
+
+
+def local_share(poles: np.ndarray, residues: np.ndarray, upper_residual: np.ndarray,
+                lower_residual: np.ndarray) -> np.ndarray:
+    """Each mode's share of the modelled FRF at its own resonance, shape (n_modes, n_out, n_in) [-].
+
+    ``|R_n| / (zeta_n omega_n) / |H_model(omega_d,n)|``: the peak contribution of mode n (at the damped
+    frequency omega_d = Im lambda, |j omega_d - lambda| = zeta omega_n) over the whole model there. A
+    lightly damped mode that is really in an FRF dominates it at its resonance (share near 1); a small
+    residue that only absorbs other modes' model error has a small share.
+    """
+    lam = np.asarray(poles, dtype=complex).ravel()
+    out = np.zeros(residues.shape)
+    for n in range(lam.size):
+        h = modal_model(np.array([lam[n].imag / (2 * np.pi)]), lam, residues, upper_residual, lower_residual)[..., 0]
+        peak = np.abs(residues[n]) / (-lam[n].real)
+        out[n] = peak / np.maximum(np.abs(h), np.finfo(float).tiny)
+    return out
 
 
 def _poles(theta: np.ndarray) -> np.ndarray:

@@ -3,14 +3,23 @@
 Classification (Section 3.3, Eq. 26). The residue R_n[o, i] of a pole says how much of the mode
 output o shows under input i. Inputs have different units (a [m/s^2], alpha [rad/s^2]), so each
 residue is weighted by the applied input level, ``P[o, i] = |R_n[o, i]| u_rms[i]``: the mode's share
-of output o in the run. Each mode type is a block of (outputs, inputs),
+of output o in the run. A pair counts only if its residue is significant (at least ``min_significance`` standard errors)
+and the mode is really in that FRF: its peak contribution is at least ``min_local_share`` of the
+modelled FRF at its resonance. A lightly damped mode that is in an FRF dominates it there (peak gain
+1 / (2 zeta), 100-500); the residue a weak mode takes up in an FRF dominated by strong modes (their
+noise and model error) does not. Each mode type is a block of (outputs, inputs),
 
-* coriolis: y_cor from a_y and alpha_Rx (rows 1, 4, 8 of F_dis are non-zero only there);
-* actuation: y_act from alpha_Rz;
-* in-plane: y_act or y_cor from a_x, a_z and alpha_Ry (seen through the sensors' in-plane crosstalk),
+* in-plane: y_act or y_cor from a_x, a_z or alpha_Ry (seen through the sensors' in-plane crosstalk);
+* coriolis: y_cor from a_y or alpha_Rx (rows 1, 4, 8 of F_dis are non-zero only there);
+* actuation: y_act from alpha_Rz.
 
-and the pole takes the type whose block holds the largest P, if that exceeds every other block's by
-``min_dominance``; otherwise it stays unclassified (its participation is reported).
+The types are tried in this order and the pole takes the first whose block's largest P reaches
+``min_share`` of the pole's largest P over all pairs; if none does it stays unclassified (its
+participation is reported). An order instead of "the largest block wins" because of Eq. 26: the
+in-plane inputs excite only the in-plane modes (columns a_x, a_z, alpha_Ry are non-zero only in rows 2,
+5, 6), but alpha_Rz excites in-plane and actuation modes alike (rows 2, 3, 6, 7: mode 2's 0.00018 is
+larger than mode 3's 0.00013), so whether mode 2 shows more through a_x or through alpha_Rz depends on
+the applied levels, while its a_x participation is there at any level.
 
 Matching. Within a type, identified poles and nominal modes are paired by order of frequency: a
 monotone alignment (dynamic programming) minimising sum |ln(f_id / f_nom)|, in which a nominal mode
@@ -32,9 +41,9 @@ from estimator.polymax import PolymaxPole
 
 #: The default type blocks: (type, outputs, inputs).
 DEFAULT_TYPES: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
+    ("in-plane", ("y_act", "y_cor"), ("a_x", "a_z", "alpha_Ry")),
     ("coriolis", ("y_cor",), ("a_y", "alpha_Rx")),
     ("actuation", ("y_act",), ("alpha_Rz",)),
-    ("in-plane", ("y_act", "y_cor"), ("a_x", "a_z", "alpha_Ry")),
 )
 
 
@@ -45,17 +54,25 @@ class MatchingParams:
     Parameters
     ----------
     types : tuple of (str, tuple of str, tuple of str)
-        Mode types and their (outputs, inputs) blocks; default :data:`DEFAULT_TYPES` (Section 3.3).
-    min_dominance : float
-        A pole is of a type when its block's largest weighted residue exceeds every other block's by
-        this factor [-]. Default 3.
+        Mode types and their (outputs, inputs) blocks, in the order they are tried; default
+        :data:`DEFAULT_TYPES` (Section 3.3).
+    min_share : float
+        A pole is of the first type whose block's largest weighted residue reaches this fraction of
+        the pole's largest one [-]. Default 0.2.
+    min_significance : float
+        Residues smaller than this many standard errors count as zero [-]. Default 3.
+    min_local_share : float
+        Pairs where the mode's peak contribution is below this fraction of the modelled FRF at its
+        resonance count as zero [-]. Default 0.3.
     max_relative_deviation : float
         Largest relative difference between a matched pole and its nominal mode [-]. Default 0.25
         (twice the campaign's +-12 % spread of the as-built frequencies).
     """
 
     types: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = field(default=DEFAULT_TYPES)
-    min_dominance: float = 3.0
+    min_share: float = 0.2
+    min_significance: float = 3.0
+    min_local_share: float = 0.3
     max_relative_deviation: float = 0.25
 
     def __post_init__(self) -> None:
@@ -64,8 +81,12 @@ class MatchingParams:
         for t in self.types:
             if len(t) != 3 or not t[1] or not t[2]:
                 raise ValueError(f"each of types must be (name, outputs, inputs) with names, got {t!r}")
-        if not (np.isfinite(self.min_dominance) and self.min_dominance >= 1):
-            raise ValueError(f"min_dominance must be >= 1, got {self.min_dominance!r}")
+        if not (np.isfinite(self.min_share) and 0 < self.min_share <= 1):
+            raise ValueError(f"min_share must lie in (0, 1], got {self.min_share!r}")
+        if not (np.isfinite(self.min_significance) and self.min_significance >= 0):
+            raise ValueError(f"min_significance must be >= 0, got {self.min_significance!r}")
+        if not (np.isfinite(self.min_local_share) and 0 <= self.min_local_share <= 1):
+            raise ValueError(f"min_local_share must lie in [0, 1], got {self.min_local_share!r}")
         if not (np.isfinite(self.max_relative_deviation) and 0 < self.max_relative_deviation < 1):
             raise ValueError(f"max_relative_deviation must lie in (0, 1), got {self.max_relative_deviation!r}")
 
@@ -96,7 +117,7 @@ class PoleClass:
     Attributes
     ----------
     mode_type : str or None
-        The dominant type, None when no block dominates by ``min_dominance``.
+        The first type whose score reaches ``min_share``, None if none does.
     scores : dict of str to float
         Largest weighted residue of each type's block, normalised by the largest over all pairs [-].
     participation : ndarray, shape (n_out, n_in)
@@ -144,14 +165,20 @@ class ModeReport:
 
 
 def classify(residue: np.ndarray, u_rms: np.ndarray, outputs: tuple[str, ...], inputs: tuple[str, ...],
-             params: MatchingParams) -> PoleClass:
-    """The type of a pole from its residues (n_out, n_in) and the inputs' RMS levels [unit_i]."""
+             params: MatchingParams, residue_std: np.ndarray | None = None,
+             local_share: np.ndarray | None = None) -> PoleClass:
+    """The type of a pole from its residues (n_out, n_in), the inputs' RMS levels [unit_i] and,
+    optionally, the residues' standard errors and local shares (see the module docstring)."""
     r = np.asarray(residue)
     u = np.asarray(u_rms, dtype=float)
     if r.shape != (len(outputs), len(inputs)) or u.shape != (len(inputs),):
         raise ValueError(f"residue must be ({len(outputs)}, {len(inputs)}) and u_rms ({len(inputs)},), "
                          f"got {r.shape} and {u.shape}")
     p = np.abs(r) * u[None, :]
+    if residue_std is not None:
+        p = np.where(np.abs(r) >= params.min_significance * np.asarray(residue_std), p, 0.0)
+    if local_share is not None:
+        p = np.where(np.asarray(local_share) >= params.min_local_share, p, 0.0)
     top = float(p.max())
     p = p / top if top > 0 else p
     scores = {}
@@ -159,11 +186,8 @@ def classify(residue: np.ndarray, u_rms: np.ndarray, outputs: tuple[str, ...], i
         rows = [outputs.index(o) for o in outs if o in outputs]
         cols = [inputs.index(i) for i in ins if i in inputs]
         scores[name] = float(p[np.ix_(rows, cols)].max()) if rows and cols else 0.0
-    ranked = sorted(scores, key=scores.get, reverse=True)
-    best = ranked[0]
-    second = scores[ranked[1]] if len(ranked) > 1 else 0.0
-    dominant = scores[best] > 0 and scores[best] >= params.min_dominance * second
-    return PoleClass(mode_type=best if dominant else None, scores=scores, participation=p)
+    chosen = next((name for name, _, _ in params.types if top > 0 and scores[name] >= params.min_share), None)
+    return PoleClass(mode_type=chosen, scores=scores, participation=p)
 
 
 def _align(f_id: np.ndarray, f_nom: np.ndarray, max_dev: float) -> list[int]:
@@ -229,7 +253,8 @@ def match_modes(
     for m in nominal:
         if m.mode_type not in names:
             raise ValueError(f"nominal mode {m.label!r} has unknown type {m.mode_type!r} (types: {names})")
-    classes = tuple(classify(p.residue, u_rms, outputs, inputs, params) for p in poles)
+    classes = tuple(classify(p.residue, u_rms, outputs, inputs, params, p.residue_std, p.local_share)
+                    for p in poles)
     reports: dict[int, ModeReport] = {}
     unclassified = [p.frequency_hz for p, c in zip(poles, classes, strict=True) if c.mode_type is None]
     hint = (f"; unclassified poles at {', '.join(f'{f:.2f}' for f in unclassified)} Hz" if unclassified else "")

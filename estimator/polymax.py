@@ -61,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.lsfd import lsfd, refine_poles
+from estimator.lsfd import local_share, lsfd, refine_poles
 
 #: Weights below this fraction of the largest one are raised to it (noise-free lines would otherwise
 #: get an infinite weight).
@@ -179,6 +179,10 @@ class PolymaxPole:
         Whether the pole comes from a converged refinement (False: the pLSCF pole).
     residue : ndarray, shape (n_out, n_in), complex
         LSFD residues R_n [unit_o / unit_i * rad/s].
+    residue_std : ndarray, shape (n_out, n_in)
+        Their standard errors (see :func:`estimator.lsfd.lsfd`).
+    local_share : ndarray, shape (n_out, n_in)
+        The mode's share of each modelled FRF at its resonance (see :func:`estimator.lsfd.local_share`).
     participation : ndarray, shape (n_in,), complex
         pLSCF participation vector (unit norm) at the chain's highest order.
     orders : tuple of int
@@ -196,6 +200,8 @@ class PolymaxPole:
     pole: complex
     refined: bool
     residue: np.ndarray
+    residue_std: np.ndarray
+    local_share: np.ndarray
     participation: np.ndarray
     orders: tuple[int, ...]
     unresolved: bool
@@ -369,7 +375,8 @@ def polymax(
         if ok:
             lam_sel, f_std, z_std = lam_ref, f_std_ref, z_std_ref
             refined[:] = True
-    res, ur, lr, err = lsfd(f, hb, lam_sel, ss)
+    res, res_std, ur, lr, err = lsfd(f, hb, lam_sel, ss)
+    share = local_share(lam_sel, res, ur, lr)
     fn_sel = np.abs(lam_sel) / (2 * np.pi)
     zeta_sel = -lam_sel.real / np.abs(lam_sel)
     unresolved = np.zeros(len(modes), dtype=bool)
@@ -393,6 +400,8 @@ def polymax(
             pole=complex(lam_sel[n]),
             refined=bool(refined[n]),
             residue=res[n],
+            residue_std=res_std[n],
+            local_share=share[n],
             participation=parts[m.members[-1][0]][:, m.members[-1][1]],
             orders=tuple(orders[i] for i, _ in m.members),
             unresolved=bool(unresolved[n]),

@@ -120,7 +120,8 @@ def test_lsfd_recovers_residues_and_residuals():
     rng, fn, zeta, lam, res = random_model(9)
     ur = rng.standard_normal((N_OUT, N_IN)) * 1e-2
     h = modal_frf(F, lam, res) + ur[:, :, None]
-    r_est, ur_est, lr_est, err = lsfd(F, h, lam)
+    r_est, r_std, ur_est, lr_est, err = lsfd(F, h, lam)
+    assert r_std.shape == r_est.shape and np.all(r_std < 1e-8 * np.max(np.abs(res)))
     assert np.max(np.abs(r_est - res)) < 1e-8 * np.max(np.abs(res))
     assert np.max(np.abs(ur_est - ur)) < 1e-8 and np.max(np.abs(lr_est)) < 1e-3
     assert err.max() < 1e-10
