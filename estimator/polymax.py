@@ -36,8 +36,14 @@ frequency and the participation vector are settled, and the damping is re-estima
 refinement anyway. A chain of at least ``min_stable_orders`` poles is a mode; chains that never
 coexist at one order and agree within the frequency tolerance are pieces of one mode and are joined.
 The mode's start pole is the median over the upper half of its chain (the higher orders, where the
-model is no longer too small). Two modes closer than their half-power half-bandwidths added
-(zeta_1 f_1 + zeta_2 f_2), or than two line spacings, are flagged unresolved.
+model is no longer too small).
+
+Resolution. Two neighbouring modes are flagged unresolved when they are closer than
+``resolution_sigmas`` times the sum of their frequency uncertainties, or when their half-power bands
+overlap (separation < zeta_1 f_1 + zeta_2 f_2) and their participation vectors are alike (MAC >=
+``mac_min``). Overlapping modes with different participation (e.g. a Coriolis and an in-plane mode of
+an as-built meter, driven by a_y and a_z) are separated by the poly-reference estimator, also closer
+than a line spacing, and are not flagged.
 
 Refinement, residues, uncertainty. With ``refine`` the selected poles are refined together by the
 output-error fit of the modal model (:func:`estimator.lsfd.refine_poles`); the residues R_n (n_out x
@@ -94,6 +100,9 @@ class PolymaxParams:
         Refine the selected poles by the output-error fit of the modal model. Default True.
     max_refinement_shift : float
         Bound on the relative change of f_n by the refinement [-]. Default 0.005.
+    resolution_sigmas : float
+        Modes closer than this many times their summed frequency uncertainties are unresolved [-].
+        Default 3.
     """
 
     max_order: int = 24
@@ -105,6 +114,7 @@ class PolymaxParams:
     require_damping_stability: bool = False
     refine: bool = True
     max_refinement_shift: float = 0.005
+    resolution_sigmas: float = 3.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.max_order, int) and self.max_order >= 2):
@@ -118,6 +128,8 @@ class PolymaxParams:
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if not (np.isfinite(self.max_refinement_shift) and 0 < self.max_refinement_shift < 0.1):
             raise ValueError(f"max_refinement_shift must lie in (0, 0.1), got {self.max_refinement_shift!r}")
+        if not (np.isfinite(self.resolution_sigmas) and self.resolution_sigmas >= 0):
+            raise ValueError(f"resolution_sigmas must be >= 0, got {self.resolution_sigmas!r}")
         if not (np.isfinite(self.mac_min) and 0 <= self.mac_min <= 1):
             raise ValueError(f"mac_min must lie in [0, 1], got {self.mac_min!r}")
         if not (isinstance(self.min_stable_orders, int) and 2 <= self.min_stable_orders <= self.max_order):
@@ -380,9 +392,12 @@ def polymax(
     fn_sel = np.abs(lam_sel) / (2 * np.pi)
     zeta_sel = -lam_sel.real / np.abs(lam_sel)
     unresolved = np.zeros(len(modes), dtype=bool)
-    df_line = float(np.median(np.diff(f)))
+    part_last = [parts[m.members[-1][0]][:, m.members[-1][1]] for m in modes]
     for n in range(len(modes) - 1):  # modes are sorted by frequency
-        if fn_sel[n + 1] - fn_sel[n] < max(zeta_sel[n] * fn_sel[n] + zeta_sel[n + 1] * fn_sel[n + 1], 2 * df_line):
+        gap = fn_sel[n + 1] - fn_sel[n]
+        overlap = gap < zeta_sel[n] * fn_sel[n] + zeta_sel[n + 1] * fn_sel[n + 1]
+        alike = _mac(part_last[n][:, None], part_last[n + 1][:, None])[0, 0] >= params.mac_min
+        if gap < params.resolution_sigmas * (f_std[n] + f_std[n + 1]) or (overlap and alike):
             unresolved[n] = unresolved[n + 1] = True
     sel_idx = tuple(np.full(lam.size, -1) for lam in lams)
     for n, m in enumerate(modes):
