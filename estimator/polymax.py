@@ -58,7 +58,8 @@ Why not sdypy-EMA (0.31). Its ``Model.get_poles('lscf')`` is the single-referenc
 jointly; it requires a uniform grid that it zero-fills down to DC, has no 1 / sigma weighting, and
 inverts the normal equations explicitly. Its pole selection is either a GUI or
 ``select_closest_poles(approx_nat_freq)``, a search around given frequencies, which the task excludes.
-Its LSFD is per FRF column with its own frequency limits. So the estimator is written here (numpy only).
+Its LSFD (``get_constants``) is likewise single-reference ("1D, participation factor excluded") and
+unweighted. So the estimator is written here (numpy only); sdypy-EMA is not a dependency.
 """
 
 from __future__ import annotations
@@ -353,8 +354,10 @@ def polymax(
     params : PolymaxParams
         Orders, stability criteria and selection settings.
     sigma : ndarray like ``h``, optional
-        Standard deviation of each FRF value (e.g. :attr:`PeriodicFrf.sigma_total`), used as inverse
-        weights in pLSCF (RMS over the inputs) and LSFD.
+        Standard deviation of each FRF value, used as inverse weights in pLSCF (RMS over the inputs),
+        the refinement and LSFD. From :class:`~estimator.periodic_frf.PeriodicFrf` use ``sigma_noise``
+        (R (P - 1) degrees of freedom per line); ``sigma_total`` has only R - n_in and gives erratic
+        weights unless R - n_in is large (>= ~6).
 
     Returns
     -------
