@@ -227,16 +227,17 @@ def refine_poles(
         wn = np.abs(lam)
         dlam = np.concatenate([lam, zeta * wn * (-1.0 - 1j * zeta / np.sqrt(1 - zeta**2))])  # d lambda / d theta
         mode = np.concatenate([np.arange(n), np.arange(n)])
-        jac = np.zeros((n_out * 2 * n_f * n_in, theta.size))
+        d, dc = dlam[None, :], np.conj(dlam)[None, :]
+        c1 = a2[:, mode] * d + b2[:, mode] * dc  # (n_f, 2n): d(column of Re R) / d theta_k
+        c2 = 1j * (a2[:, mode] * d - b2[:, mode] * dc)  # d(column of Im R) / d theta_k
+        jac = np.zeros((n_out, 2 * n_f, n_in, theta.size))
         for o, (q, x, _) in enumerate(project(theta)):
-            for k in range(theta.size):
-                m, d = mode[k], dlam[k]
-                c1 = a2[:, m] * d + b2[:, m] * np.conj(d)
-                c2 = 1j * (a2[:, m] * d - b2[:, m] * np.conj(d))
-                col = (c1[:, None] * x[m][None, :] + c2[:, None] * x[n + m][None, :]) * w[o][:, None]
-                col_r = np.concatenate([col.real, col.imag])  # (2 n_f, n_in)
-                col_r -= q @ (q.T @ col_r)
-                jac[o * 2 * n_f * n_in:(o + 1) * 2 * n_f * n_in, k] = -col_r.ravel()
+            # (dA/dtheta_k) x for all inputs i and parameters k at once: (n_f, n_in, 2n)
+            col = (c1[:, None, :] * x[mode].T[None, :, :] + c2[:, None, :] * x[n + mode].T[None, :, :]) * w[o][:, None, None]
+            col_r = np.concatenate([col.real, col.imag]).reshape(2 * n_f, -1)
+            col_r -= q @ (q.T @ col_r)
+            jac[o] = -col_r.reshape(2 * n_f, n_in, theta.size)
+        jac = jac.reshape(-1, theta.size)
         return jac
 
     fn0, z0 = np.abs(lam0) / (2 * np.pi), -lam0.real / np.abs(lam0)
