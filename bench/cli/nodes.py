@@ -19,6 +19,7 @@ import click
 
 from bench.errors import RunFailed, needs, require
 from bench.nodes.entry import NODE_COMMANDS
+from bench.nodes.graph import GRAPH
 from bench.options import (
     bench_option,
     config_option,
@@ -30,9 +31,31 @@ from bench.options import (
 
 
 def register(cli: click.Group) -> None:
-    """Add ``platform``, ``meter``, ``estimator``, ``up``, ``down`` and ``tap`` to the ``bench`` group."""
-    for cmd in (*NODE_COMMANDS, up_command, down_command, tap_command):
+    """Add ``platform``, ``meter``, ``estimator``, ``up``, ``down``, ``tap`` and ``conformance`` to the
+    ``bench`` group."""
+    for cmd in (*NODE_COMMANDS, up_command, down_command, tap_command, conformance_command):
         cli.add_command(cmd)
+
+
+@click.command("conformance")
+@click.argument("node", type=click.Choice(GRAPH.node_names))
+@bench_option
+@config_option
+@duration_option("Length of the test run [s] (default: the config's experiments.duration_s).")
+@needs("zenoh")
+def conformance_command(node: str, bench: str, config_path: Path | None, duration_s: float | None) -> None:
+    """Check NODE of a running bench (the bench's own or a third party's) against the protocol: status,
+    commands and error replies, one run's streams and headers, rejection of malformed blocks. One line per
+    check; exits 1 if any fails. --config must be the bench's own (its stream rates)."""
+    from bench.config import load_config
+    from bench.lab.conformance import run_checks
+
+    checks = run_checks(load_config(config_path), bench, node, duration_s, out=click.echo)
+    failed = [c.name for c in checks if not c.ok]
+    if failed:
+        raise RunFailed(f"node {node} of bench {bench!r} fails {len(failed)} of {len(checks)} checks: "
+                        f"{', '.join(failed)}")
+    click.echo(f"node {node} of bench {bench!r} passes all {len(checks)} checks")
 
 
 @click.command("up")

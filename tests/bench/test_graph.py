@@ -7,6 +7,7 @@ import pytest
 from bench.config import load_config, merge
 from bench.lab.executor import InProcessExecutor, RunIncomplete, check_complete
 from bench.nodes import graph as g
+from bench.nodes import topics_doc
 from bench.nodes.common import START_ORDER, stream_rates
 from bench.runs.setup import campaign_runs, lab_setup
 
@@ -14,13 +15,13 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "topics.md"
 SHORT = {"experiments": {"duration_s": 1.5, "discard_s": 0.25}, "estimator": {"welch": {"segment_length": 4800}}}
 
 
-def test_docs_stream_tables_are_the_graphs():
-    assert g.main(["--check", str(DOC)]) == 0, "run: python -m bench.nodes.graph docs/topics.md"
+def test_docs_stream_tables_and_schemas_are_the_codes():
+    assert topics_doc.main(["--check", str(DOC)]) == 0, "run: python -m bench.nodes.topics_doc docs/topics.md"
 
 
 def test_splice_refuses_a_file_without_the_markers():
     with pytest.raises(ValueError, match="no generated section"):
-        g.splice("# no markers here\n", g.render_section())
+        topics_doc.render("# no markers here\n")
 
 
 def test_every_consumer_is_started_before_its_producer():
