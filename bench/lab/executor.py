@@ -26,6 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from bench.config import build
 from bench.errors import RunFailed
 from bench.nodes.common import NODE_NAMES, START_ORDER, setup_payload, stream_rates
 from bench.nodes.estimator_node import RESULT_STREAM, EstimatorNode, decode_result
@@ -34,6 +35,7 @@ from bench.nodes.memory_bus import MemoryHub
 from bench.nodes.meter_node import MeterNode
 from bench.nodes.platform_node import PlatformNode
 from bench.runs.setup import LabSetup, RunResult, RunSpec, StageTimes
+from bench.transport.params import TransportParams
 from bench.transport.protocol import CommandError, RunState
 
 Progress = Callable[[int], None]
@@ -205,7 +207,7 @@ class InProcessExecutor:
     def __init__(self, cfg: Mapping[str, Any]):
         self.cfg = cfg
         self.rates = stream_rates(cfg)
-        self.hub = MemoryHub("inprocess")
+        self.hub = MemoryHub("inprocess", build(TransportParams, cfg["transport"], "transport"))
         self.bench = self.hub.bench
         self.nodes = {"platform": PlatformNode(self.hub.node("platform"), self.rates),
                       "meter": MeterNode(self.hub.node("meter"), self.rates),

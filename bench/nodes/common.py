@@ -33,6 +33,7 @@ from typing import Any, Protocol
 from bench.config import ConfigError, default_config, dumps, merge
 from bench.nodes.graph import GRAPH, Stream, StreamRates
 from bench.runs.setup import LabSetup, RunSpec, lab_setup
+from bench.transport.params import TransportParams
 from bench.transport.protocol import RunState, from_json, to_json
 
 log = logging.getLogger(__name__)
@@ -84,7 +85,8 @@ def setup_payload(run_id: str, setup: LabSetup, spec: RunSpec) -> dict:
 START_FIELDS = ("run_id", "config_toml", "spec", "duration_s", "block_size")
 
 
-def parse_run_request(payload: Mapping[str, Any], rates: StreamRates) -> RunRequest:
+def parse_run_request(payload: Mapping[str, Any], rates: StreamRates,
+                      max_run_s: float = TransportParams.max_run_s) -> RunRequest:
     """Validate a ``start_run`` payload and build the run's setup.
 
     Raises
@@ -92,7 +94,8 @@ def parse_run_request(payload: Mapping[str, Any], rates: StreamRates) -> RunRequ
     ValueError
         (or :class:`bench.config.ConfigError`) naming the bad field, config key or value: unknown or
         missing fields, invalid TOML, unknown config keys, a non-positive duration, frequencies above
-        Nyquist, a bad spec, or stream rates that differ from this node's.
+        Nyquist, a bad spec, a run longer than ``max_run_s`` [s], or stream rates that differ from this
+        node's.
     """
     unknown = sorted(set(payload) - set(START_FIELDS))
     if unknown:
@@ -115,6 +118,9 @@ def parse_run_request(payload: Mapping[str, Any], rates: StreamRates) -> RunRequ
         raise ValueError(f"duration_s must be a number, got {duration!r}")
     if isinstance(block, bool) or not isinstance(block, int):
         raise ValueError(f"block_size must be an integer, got {block!r}")
+    if duration > max_run_s:
+        raise ValueError(f"duration_s = {duration} s is longer than this node accepts ({max_run_s} s, "
+                         f"[transport] max_run_s)")
     setup = lab_setup(cfg, float(duration), block)  # ConfigError for negative duration, Nyquist, ...
     run_rates = stream_rates(cfg)
     if run_rates != rates:
@@ -180,6 +186,7 @@ class Bus(Protocol):
 
     bench: str
     name: str
+    params: TransportParams
     status_fn: Any
 
     def publisher(self, stream: str, channels, units, fs_hz: float, **kwargs: Any) -> Any: ...
@@ -239,7 +246,7 @@ class RunNode:
 
     # -------------------------------------------------------------- commands
     def _cmd_start_run(self, payload: dict[str, Any]) -> dict[str, Any]:
-        req = parse_run_request(payload, self.rates)
+        req = parse_run_request(payload, self.rates, self.node.params.max_run_s)
         with self.lock:
             if self.run is not None and self.run.active:
                 self.abort(f"superseded by run {req.run_id}")

@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from bench.transport import keys
+from bench.transport.params import TransportParams
 from bench.transport.protocol import CommandError, decode_reply, encode_reply, json_default
 from bench.transport.streams import BlockPublisher, BlockReceiver
 
@@ -33,7 +34,10 @@ class MemorySubscriber(BlockReceiver):
 
     def __init__(self, hub: MemoryHub, key: str, **kwargs: Any):
         kwargs.pop("capacity", None)  # nothing is queued on the memory bus
-        super().__init__(key, **kwargs)
+        p = hub.params
+        kwargs.setdefault("max_bytes", p.max_block_bytes)
+        kwargs.setdefault("max_channels", p.max_channels)
+        super().__init__(key, log_interval_s=p.log_interval_s, **kwargs)
         self._hub = hub
 
     def close(self) -> None:
@@ -43,8 +47,9 @@ class MemorySubscriber(BlockReceiver):
 class MemoryHub:
     """The router of an in-process bench: keys to subscribers, node names to nodes."""
 
-    def __init__(self, bench: str = "inprocess"):
+    def __init__(self, bench: str = "inprocess", params: TransportParams | None = None):
         self.bench = keys.check_name(bench, "bench name")
+        self.params = params or TransportParams()
         self.nodes: dict[str, MemoryNode] = {}
         self._subs: dict[str, list[MemorySubscriber]] = {}
         self._lock = threading.Lock()
@@ -124,6 +129,7 @@ class MemoryNode:
     def __init__(self, hub: MemoryHub, name: str):
         self.hub = hub
         self.bench = hub.bench
+        self.params = hub.params
         self.name = keys.check_name(name, "node name")
         self.state = "ready"
         self.status_fn: Callable[[], Mapping[str, Any]] | None = None

@@ -56,8 +56,9 @@ class Fault:
     SAMPLE_RATE = "sample_rate"
     NON_FINITE = "non_finite"
     NON_MONOTONIC = "non_monotonic"
+    TOO_LARGE = "too_large"
     ALL = ("bad_magic", "schema_version", "truncated", "bad_header", "dtype", "length_mismatch",
-           "channel_count", "channel_names", "sample_rate", "non_finite", "non_monotonic")
+           "channel_count", "channel_names", "sample_rate", "non_finite", "non_monotonic", "too_large")
 
 
 class BlockError(ValueError):

@@ -20,11 +20,11 @@ _SECONDS = (
     "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s", "thread_join_timeout_s",
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
-    "abort_timeout_s", "stall_timeout_s", "idle_poll_s",
+    "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s",
 )
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
-           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms")
+           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels")
 
 
 @documented
@@ -81,6 +81,17 @@ class TransportParams:
         "last put only 27-53 of the 300 blocks arrived, without any gap to show it. Off: all 300, every run.",
     )
     subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
+    max_block_bytes: int = param(
+        16 * 2**20, "bytes",
+        "Largest message a session takes (zenoh's transport/link/rx/max_message_size, on every node, tool "
+        "and the router) and largest block a subscriber accepts (else rejected as too_large). The "
+        "estimator's result block is ~9.4 MB at the defaults (36 channel pairs x 2 x 16 385 bins x 8 bytes); "
+        "a data block of 12 channels x 2400 samples is 230 kB.",
+    )
+    max_channels: int = param(64, "-", "Most channels a block may have (else rejected as channel_count).")
+    max_run_s: float = param(
+        86400.0, "s", "Longest run a node accepts in start_run (a day: longer site replays go in several runs)."
+    )
     query_timeout_s: float = param(
         2.0, "s", "Timeout of status/command queries (bench.transport.node.call, get_status, all_status, ...)."
     )

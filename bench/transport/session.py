@@ -131,6 +131,7 @@ def session_config(
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", json.dumps(params.lease_ms))
     conf.insert_json5("transport/link/tx/keep_alive", json.dumps(params.keep_alive))
+    conf.insert_json5("transport/link/rx/max_message_size", json.dumps(params.max_block_bytes))
     conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
                       json.dumps(params.block_wait_before_close_us))
     conf.insert_json5("transport/shared_memory/enabled", json.dumps(params.shared_memory))

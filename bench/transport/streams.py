@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from bench.transport.codec import Block, BlockError, Gap, StreamChecker, decode_block, encode_block
+from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
 from bench.transport.params import TransportParams
 
 log = logging.getLogger(__name__)
@@ -240,8 +240,12 @@ class BlockReceiver:
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
         log_interval_s: float = TransportParams.log_interval_s,
+        max_bytes: int = TransportParams.max_block_bytes,
+        max_channels: int = TransportParams.max_channels,
     ):
         self.key = str(key)
+        self.max_bytes = max_bytes
+        self.max_channels = max_channels
         self.expected_channels = expected_channels
         self.expected_fs = expected_fs
         self.on_block = on_block
@@ -257,8 +261,14 @@ class BlockReceiver:
         with self._lock:
             self.counters.received += 1
         try:
+            if len(payload) > self.max_bytes:
+                raise BlockError(Fault.TOO_LARGE, f"block of {len(payload)} bytes on {key}, the limit is "
+                                                  f"{self.max_bytes} ([transport] max_block_bytes)")
             block = decode_block(payload, expected_channels=self.expected_channels,
                                  expected_fs=self.expected_fs, key=key)
+            if block.n_channels > self.max_channels:
+                raise BlockError(Fault.CHANNEL_COUNT, f"block of {block.n_channels} channels on {key}, the limit "
+                                                      f"is {self.max_channels} ([transport] max_channels)")
             checker = self._checkers.setdefault(key, StreamChecker(key))
             restarts = checker.restarts
             gap = checker.check(block)
@@ -354,7 +364,8 @@ class StreamSubscriber:
         self.on_block = on_block
         self._rx = BlockReceiver(self.key, expected_channels=expected_channels, expected_fs=expected_fs,
                                  on_block=on_block, on_error=on_error, on_gap=on_gap,
-                                 log_interval_s=self.params.log_interval_s)
+                                 log_interval_s=self.params.log_interval_s, max_bytes=self.params.max_block_bytes,
+                                 max_channels=self.params.max_channels)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))
