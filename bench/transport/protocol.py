@@ -77,15 +77,23 @@ def encode_reply(node: str, command: str, result: Any = None, error: str | None 
     return json.dumps({**base, "ok": True, "result": result}, default=json_default)
 
 
+def json_object(raw: bytes) -> dict[str, Any]:
+    """``raw`` as one JSON object; ValueError naming what is wrong."""
+    try:
+        value = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"not JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"not a JSON object but {type(value).__name__}")
+    return value
+
+
 def decode_object(payload: bytes, what: str) -> dict[str, Any]:
     """A reply payload that must be one JSON object (the ``status`` reply); CommandError naming ``what``."""
     try:
-        body = json.loads(payload)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CommandError(f"{what}: reply is not JSON: {exc}") from None
-    if not isinstance(body, dict):
-        raise CommandError(f"{what}: reply is not a JSON object")
-    return body
+        return json_object(payload)
+    except ValueError as exc:
+        raise CommandError(f"{what}: reply is {exc}") from None
 
 
 def decode_reply(payload: bytes, is_error_reply: bool, what: str) -> Any:
@@ -120,12 +128,9 @@ def parse_payload(raw: bytes | None) -> dict[str, Any]:
     if raw is None or not raw.strip():
         return {}
     try:
-        value = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"payload is not JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"payload must be a JSON object, got {type(value).__name__}")
-    return value
+        return json_object(raw)
+    except ValueError as exc:
+        raise ValueError(f"payload is {exc}") from None
 
 
 # ----------------------------------------------------------------------------------- query server
