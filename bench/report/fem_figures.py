@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.config import build  # noqa: E402
-from bench.report.model_figures import write_csv  # noqa: E402
+from bench.report.csv_columns import write_csv  # noqa: E402
 from meter.fem import FemParams, build_fem, coriolis_distortion, node_displacements, reduced_modes, y_along_path  # noqa: E402
 
 #: Flow of Fig. 4b's Coriolis distortion [kg/s]; the distortion is linear in it (1 g/h).

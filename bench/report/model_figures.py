@@ -7,8 +7,7 @@ whichever model is selected, and say so in their title.
 
 from __future__ import annotations
 
-import csv
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.config import build  # noqa: E402
+from bench.report.csv_columns import write_csv  # noqa: E402,F401  (re-exported: lab_figures imports it from here)
 from bench.runs.models import nominal_model  # noqa: E402
 from estimator.rms_error import PhaseErrorParams  # noqa: E402
 from estimator.transmissibility import (  # noqa: E402
@@ -34,17 +34,6 @@ from meter.origin_shift import OriginSweepParams, origin_sweep  # noqa: E402
 #: The three dominant paths of Section 3.3: (output row, input column, label).
 DOMINANT_PATHS = ((1, 1, "T y_cor, a_y"), (1, 3, "T y_cor, alpha_Rx"), (0, 5, "T y_act, alpha_Rz"))
 OUTPUTS = ("y_act", "y_cor")
-
-
-def write_csv(path: Path, header: Iterable[str], columns: Iterable[np.ndarray]) -> Path:
-    """Write equal-length columns to ``path`` with a header row."""
-    cols = [np.asarray(c) for c in columns]
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(list(header))
-        for row in zip(*cols, strict=True):
-            w.writerow([f"{v:.10g}" for v in row])
-    return path
 
 
 def _db(x: np.ndarray) -> np.ndarray:
