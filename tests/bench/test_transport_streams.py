@@ -2,6 +2,7 @@
 
 import re
 import subprocess
+import threading
 import time
 import uuid
 
@@ -12,11 +13,15 @@ from bench.transport import keys
 from bench.transport.codec import Fault, encode_block
 from bench.transport.session import open_session
 from bench.transport.streams import StreamPublisher, StreamSubscriber
-from bench.transport.testing import demo_argv
+from bench.transport.testing import demo_argv, loopback_params, router
 
 FS = 1000.0
 FREQ = 10.0
-PROC_TIMEOUT_S = 20.0
+HANG_S = 120.0  # hang guard only: no property below is a duration
+STALL_AT = 10
+BP_BLOCK = 4000  # samples per block: 2 x 4000 float64 = 64 kB
+BP_BLOCKS = 2000  # 128 MB in all, beyond the buffers between producer and consumer (tens of MB here)
+HELD_QUIET_S = 1.0  # "held": no put returned for this long while the consumer holds its block
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +36,7 @@ def session(params, rendezvous):
 
 
 def _run_demo(bench, endpoint, *args):
-    return subprocess.Popen(demo_argv(bench, endpoint, "--wait-matching", "10", *args), stdout=subprocess.PIPE,
+    return subprocess.Popen(demo_argv(bench, endpoint, "--wait-matching", str(HANG_S), *args), stdout=subprocess.PIPE,
                             text=True)
 
 
@@ -46,8 +51,8 @@ def test_publisher_process_to_subscriber_in_order(session, bench, rendezvous):
     with StreamSubscriber(session, keys.stream(bench, "demo", "signal"), expected_channels=["a", "b"],
                           expected_fs=FS, on_block=got.append, capacity=16) as sub:
         proc = _run_demo(bench, rendezvous, "--blocks", "200", "--block", "50")
-        assert proc.wait(PROC_TIMEOUT_S) == 0
-        assert sub.wait_for(200, 5.0)
+        assert proc.wait(HANG_S) == 0
+        assert sub.wait_for(200, HANG_S)
         counters = sub.snapshot()
     assert [b.seq for b in got] == list(range(200))
     assert [b.first_sample for b in got] == list(range(0, 200 * 50, 50))
@@ -62,8 +67,8 @@ def test_gap_detected(session, bench, rendezvous):
     with StreamSubscriber(session, keys.stream(bench, "demo", "signal"), on_gap=gaps.append) as sub:
         proc = _run_demo(bench, rendezvous, "--blocks", "20", "--block", "10", "--skip-seq", "5",
                          "--skip-seq", "6")
-        assert proc.wait(PROC_TIMEOUT_S) == 0
-        assert sub.wait_for(18, 5.0)
+        assert proc.wait(HANG_S) == 0
+        assert sub.wait_for(18, HANG_S)
         c = sub.snapshot()
     assert (c.accepted, c.gaps, c.missing_blocks, c.missing_samples) == (18, 1, 2, 20)
     assert (gaps[0].after_seq, gaps[0].seq) == (4, 7)
@@ -88,12 +93,13 @@ def test_malformed_blocks_rejected_counted_and_subscriber_keeps_running(params, 
                           on_error=lambda k, e: errors.append((k, e.fault))) as sub:
         with open_session(params, bench) as pub_session:
             pub = pub_session.declare_publisher(key)
-            deadline = time.monotonic() + 5
-            while not pub.matching_status.matching and time.monotonic() < deadline:
+            deadline = time.monotonic() + HANG_S
+            while not pub.matching_status.matching:
+                assert time.monotonic() < deadline, "the subscriber never matched the publisher"
                 time.sleep(0.01)
             for payload in [good0, *bad, good1, good2]:
                 pub.put(payload)
-            assert sub.wait_for(3, 5.0)
+            assert sub.wait_for(3, HANG_S)
             pub.undeclare()
         c = sub.snapshot()
     assert [b.seq for b in accepted] == [0, 1, 2]
@@ -117,22 +123,81 @@ def _stalled_run(session, bench, rendezvous, stall_s, n_blocks, *demo_args):
 
     with StreamSubscriber(session, keys.stream(bench, "demo", "signal"), on_block=slow, capacity=4) as sub:
         proc = _run_demo(bench, rendezvous, "--blocks", str(n_blocks), *demo_args)
-        out, _ = proc.communicate(timeout=PROC_TIMEOUT_S)
+        out, _ = proc.communicate(timeout=HANG_S)
         assert proc.returncode == 0
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + HANG_S
         while (not got or got[-1] != n_blocks - 1) and time.monotonic() < deadline:
             time.sleep(0.02)
         return got, sub.snapshot(), _demo_timing(out)
 
 
-def test_stalled_consumer_slows_producer_without_loss(session, bench, rendezvous):
-    stall_s = 0.4  # shorter than the 1 s lease: pure back-pressure
-    # 2 x 2000 float64 = 32 kB per block, 19 MB in all: more than the socket buffers let run ahead.
-    got, c, (sent, elapsed, longest_put) = _stalled_run(session, bench, rendezvous, stall_s, 600, "--block", "2000")
-    assert sent == 600
-    assert longest_put > 0.5 * stall_s  # the producer was held up: BLOCK, not DROP
-    assert elapsed > stall_s
-    assert got == list(range(600)) and c.gaps == 0 and c.rejected_total == 0
+def test_stalled_consumer_holds_the_producer_back_and_loses_nothing(bench):
+    # The consumer holds block STALL_AT until the test releases it. While it holds, a producer with
+    # congestion control BLOCK cannot finish: it stops, held in put() once the buffers between them
+    # (zenoh's queues, the router, the kernel's socket buffers) are full. Released, it goes on and every
+    # block arrives, in order. Lease and block wait are long here, so the held link stays open for as long
+    # as the test holds it, however slow a loaded machine makes the producer.
+    params = loopback_params(lease_ms=int(HANG_S * 1000), block_wait_before_close_us=int(HANG_S * 1e6))
+    key = keys.stream(bench, "demo", "signal")
+    data = np.ones((2, BP_BLOCK))
+    stalled, release, done = threading.Event(), threading.Event(), threading.Event()
+    got, produced, errors = [], [0], []
+
+    def on_block(block):
+        got.append(block.seq)
+        if block.seq == STALL_AT:
+            stalled.set()
+            release.wait(HANG_S)
+
+    def produce(pub):
+        try:
+            for _ in range(BP_BLOCKS):
+                pub.put(data)
+                produced[0] += 1
+        except Exception as exc:  # reported by the test thread
+            errors.append(exc)
+        finally:
+            done.set()
+
+    with router(params), open_session(params, bench) as sc, open_session(params, bench) as sp:
+        with StreamSubscriber(sc, key, on_block=on_block, capacity=4) as sub, \
+                StreamPublisher(sp, key, ["a", "b"], ["1", "1"], FS) as pub:
+            assert pub.wait_matching(HANG_S), "the subscriber never matched the publisher"
+            producer = threading.Thread(target=produce, args=(pub,), daemon=True)
+            producer.start()
+            try:
+                assert stalled.wait(HANG_S), f"block {STALL_AT} never reached the consumer"
+                held = _wait_until_held(produced, done)
+                assert not done.is_set() and not errors, (
+                    f"the producer put all {BP_BLOCKS} blocks while the consumer held block {STALL_AT}: "
+                    f"no back-pressure ({errors})")
+                assert STALL_AT < held < BP_BLOCKS
+            finally:
+                release.set()
+            producer.join(HANG_S)
+            assert done.is_set() and not errors, f"the producer did not finish after the release ({errors})"
+            assert sub.wait_for(BP_BLOCKS, HANG_S), f"only {len(got)} of {BP_BLOCKS} blocks arrived"
+            c = sub.snapshot()
+    assert got == list(range(BP_BLOCKS)) and c.gaps == 0 and c.rejected_total == 0
+
+
+def _wait_until_held(produced, done):
+    """Blocks put when the producer stops making progress (no put returns for HELD_QUIET_S) or finishes.
+
+    Only the moment of the check depends on time: a loaded machine that merely slows the producer makes
+    the test look earlier, where the producer is even further from done; it cannot make it fail.
+    """
+    deadline = time.monotonic() + HANG_S
+    last, since = produced[0], time.monotonic()
+    while not done.is_set():
+        now = time.monotonic()
+        assert now < deadline, f"the producer neither stopped nor finished within {HANG_S} s"
+        if produced[0] != last:
+            last, since = produced[0], now
+        elif now - since > HELD_QUIET_S:
+            return last
+        time.sleep(0.02)
+    return produced[0]
 
 
 @pytest.mark.slow
@@ -154,9 +219,9 @@ def test_two_benches_on_one_machine_do_not_cross(params, rendezvous):
                 for s, name in ((sa, a), (sb, b))]
         procs = [_run_demo(name, rendezvous, "--blocks", "30", "--block", "10") for name in (a, b)]
         for p in procs:
-            assert p.wait(PROC_TIMEOUT_S) == 0
+            assert p.wait(HANG_S) == 0
         for s in subs:
-            assert s.wait_for(30, 5.0)
+            assert s.wait_for(30, HANG_S)
             s.close()
         counts = [s.snapshot().accepted for s in subs]
     assert seen == {a: {keys.stream(a, "demo", "signal")}, b: {keys.stream(b, "demo", "signal")}}
