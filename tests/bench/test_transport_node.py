@@ -16,7 +16,9 @@ from bench.transport.node import CommandError, Node, alive_nodes, all_status, ca
 from bench.transport.session import open_session
 from bench.transport.testing import demo_argv, loopback_params
 
-PROC_TIMEOUT_S = 20.0
+HANG_S = 120.0
+"""Hang guard only (process start, queries, exits): no test here asserts a duration. The times these
+events take are measured by benchmarks/bench_faults.py."""
 
 
 @pytest.fixture(scope="module")
@@ -38,51 +40,59 @@ def test_status_and_commands_round_trip(params, bench, client):
         pub.put([[1.0, 2.0], [3.0, 4.0]])
         node.set_state("running")
 
-        status = get_status(client, bench, "meter")
+        status = get_status(client, bench, "meter", timeout_s=HANG_S)
         assert (status["bench"], status["node"], status["state"], status["pid"]) == (bench, "meter", "running",
                                                                                     os.getpid())
         assert status["flow_kg_s"] == 1.5 and status["commands"] == ["fail", "scale", "shutdown"]
         assert status["publishers"][keys.stream(bench, "meter", "sensors")]["blocks"] == 1
-        assert call(client, bench, "meter", "scale", {"x": 21}) == {"y": 42.0}
+        assert call(client, bench, "meter", "scale", {"x": 21}, timeout_s=HANG_S) == {"y": 42.0}
 
         with pytest.raises(CommandError, match=r"unknown command 'nope' on node 'meter' \(known: fail, scale"):
-            call(client, bench, "meter", "nope")
+            call(client, bench, "meter", "nope", timeout_s=HANG_S)
         with pytest.raises(CommandError, match="ValueError: x must be > 0"):
-            call(client, bench, "meter", "fail")
+            call(client, bench, "meter", "fail", timeout_s=HANG_S)
         with pytest.raises(CommandError, match="KeyError"):
-            call(client, bench, "meter", "scale", {})
-        replies = list(client.get(keys.command(bench, "meter", "scale"), payload=b"{not json"))
+            call(client, bench, "meter", "scale", {}, timeout_s=HANG_S)
+        replies = list(client.get(keys.command(bench, "meter", "scale"), payload=b"{not json", timeout=HANG_S))
         body = json.loads(replies[0].err.payload.to_bytes())
         assert body["ok"] is False and "payload is not JSON" in body["error"]
         with pytest.raises(CommandError, match="no reply"):
             call(client, bench, "absent", "scale", timeout_s=0.3)
-        assert set(all_status(client, bench)) == {"meter"}
+        assert set(all_status(client, bench, timeout_s=HANG_S)) == {"meter"}
 
-        assert call(client, bench, "meter", "shutdown") == {"stopping": True}
-        assert node.wait(2.0) and node.stop_reason == "cmd/shutdown"
+        assert call(client, bench, "meter", "shutdown", timeout_s=HANG_S) == {"stopping": True}
+        assert node.wait(HANG_S), "the node did not stop after cmd/shutdown"
+        assert node.stop_reason == "cmd/shutdown"
 
 
-def test_killed_node_is_noticed_within_2_s(params, bench):
+def test_killed_node_is_noticed(params, bench):
     events = []
     gone = threading.Event()
 
     def on_peer(name, alive):
-        events.append((name, alive, time.monotonic()))
+        events.append((name, alive))
         if name == "demo" and not alive:
             gone.set()
 
     with Node(bench, "watcher", params, handle_signals=False, on_peer=on_peer) as node:
         proc = subprocess.Popen(demo_argv(bench, params.rendezvous, "--rate", "20", "--linger"))
         try:
-            assert node.wait_for_peers(["demo"], PROC_TIMEOUT_S)
-            t_kill = time.monotonic()
+            assert node.wait_for_peers(["demo"], HANG_S), "the demo node never came up"
             proc.kill()
-            assert gone.wait(2.0), events
-            assert events[-1][2] - t_kill < 2.0
+            assert gone.wait(HANG_S), f"the killed node was never reported gone: {events}"
+            assert events[-1] == ("demo", False) and ("demo", True) in events
             assert "demo" not in node.peers()
         finally:
             proc.kill()
             proc.wait()
+
+
+def _wait_alive(client, bench, name, proc):
+    deadline = time.monotonic() + HANG_S
+    while name not in alive_nodes(client, bench, timeout_s=HANG_S):
+        assert proc.poll() is None, f"{name} exited with status {proc.returncode} before it came up"
+        assert time.monotonic() < deadline, f"{name} not alive within {HANG_S} s"
+        time.sleep(0.05)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -90,43 +100,45 @@ def test_signal_stops_a_node_cleanly(params, bench, client, sig):
     proc = subprocess.Popen(demo_argv(bench, params.rendezvous, "--rate", "20", "--linger"),
                             stdout=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + PROC_TIMEOUT_S
-        while "demo" not in alive_nodes(client, bench) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        t0 = time.monotonic()
+        _wait_alive(client, bench, "demo", proc)
         proc.send_signal(sig)
-        assert proc.wait(5.0) == 0  # left its with blocks: exit status 0, not killed by the signal
-        assert time.monotonic() - t0 < 2.0
+        assert proc.wait(HANG_S) == 0  # left its with blocks: exit status 0, not killed by the signal
         assert "demo: published" in proc.stdout.read()
-        assert "demo" not in alive_nodes(client, bench)
+        assert "demo" not in alive_nodes(client, bench, timeout_s=HANG_S)
     finally:
         proc.kill()
         proc.wait()
 
 
 def test_node_stops_when_its_launcher_is_gone(params, bench):
-    launcher = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(0.3)"])
-    with Node(bench, "orphan", params, handle_signals=False, launcher_pid=launcher.pid) as node:
-        assert not node.wait(0.1)  # the launcher still runs
+    # The "launcher" lives until the test closes its stdin, so it cannot be gone before the node is up.
+    launcher = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        with Node(bench, "orphan", params, handle_signals=False, launcher_pid=launcher.pid) as node:
+            assert not node.wait(0.1)  # the launcher still runs
+            launcher.stdin.close()
+            assert launcher.wait(HANG_S) == 0
+            assert node.wait(HANG_S), "the node did not stop after its launcher exited"
+            assert f"launcher process {launcher.pid} is gone" in node.stop_reason
+    finally:
+        launcher.kill()
         launcher.wait()
-        assert node.wait(2.0)
-        assert f"launcher process {launcher.pid} is gone" in node.stop_reason
 
 
 def test_launch_status_and_down(tmp_path, bench):
     params = loopback_params()  # a router of its own, started by the launcher
     argv = demo_argv(bench, params.rendezvous, "--rate", "20", "--linger")
-    with launch({"demo": argv}, bench, params=params, log_dir=tmp_path) as bench_procs:
+    with launch({"demo": argv}, bench, params=params, log_dir=tmp_path, ready_timeout_s=HANG_S) as bench_procs:
         assert bench_procs.alive() == {"router", "demo"}
-        status = bench_procs.status()
+        status = bench_procs.status(timeout_s=HANG_S)
         assert status["demo"]["state"] in ("ready", "publishing") and status["router"]["state"] == "routing"
         assert status["router"]["mode"] == "router" and status["demo"]["mode"] == "client"
-        assert down(bench, params=params) == {"demo", "router"}
-        assert bench_procs.wait(5.0)
-        codes = {p.name: p.proc.wait(5.0) for p in bench_procs.processes}
+        assert down(bench, params=params, timeout_s=HANG_S) == {"demo", "router"}
+        assert bench_procs.wait(HANG_S), "the bench did not stop after bench down"
+        codes = {p.name: p.proc.wait(HANG_S) for p in bench_procs.processes}
     assert codes == {"router": 0, "demo": 0}
     assert "published" in (tmp_path / "demo.log").read_text()
-    assert down(bench, params=params) == set()  # nothing left to stop
+    assert down(bench, params=params, timeout_s=HANG_S) == set()  # nothing left to stop
 
 
 def test_launch_names_a_node_that_exits(bench):
