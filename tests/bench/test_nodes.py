@@ -34,6 +34,8 @@ from bench.transport.streams import StreamSubscriber
 from bench.transport.testing import free_port
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
+HANG_S = 120.0
+"""Hang guard only (queries, process start and exit): no test here asserts a duration."""
 
 
 def short_cfg(**extra):
@@ -129,34 +131,37 @@ def _malformed(layout, fs):
 def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a):
     ex, setup, runs = bench_a
     rates = ex.rates
-    before = {n: get_status(ex.session, ex.bench, n) for n in ("meter", "estimator")}
+    before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
     with open_session(ex.params, ex.bench) as s:
         for layout in (PLATFORM_CASING, PLATFORM_ACCELEROMETERS, METER_SENSORS, METER_DRIVE, METER_PHASE):
             node = INPUTS_OF[layout.path]
             key = keys.stream(ex.bench, layout.node, layout.name)
             fs = rates.of(layout)
             pub = s.declare_publisher(key)
-            deadline = time.monotonic() + 5
-            while not pub.matching_status.matching and time.monotonic() < deadline:
+            deadline = time.monotonic() + HANG_S
+            while not pub.matching_status.matching:
+                assert time.monotonic() < deadline, f"node {node} never subscribed to {key}"
                 time.sleep(0.01)
             bad = _malformed(layout, fs)
             for payload in [_fake_block(layout, fs, seq=0), *bad.values()]:
                 pub.put(payload)
             pub.undeclare()
-            deadline = time.monotonic() + 5
+            deadline = time.monotonic() + HANG_S
             old = before[node]["subscribers"].get(key, {"received": 0, "rejected": {}})
             while True:
-                sub = get_status(ex.session, ex.bench, node)["subscribers"][key]
-                if sub["received"] - old["received"] == 1 + len(bad) or time.monotonic() > deadline:
+                sub = get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"][key]
+                if sub["received"] - old["received"] == 1 + len(bad):
                     break
+                assert time.monotonic() < deadline, (f"node {node} received {sub['received'] - old['received']} "
+                                                     f"of the {1 + len(bad)} payloads on {key}")
                 time.sleep(0.05)
             new_rejects = {f: sub["rejected"].get(f, 0) - old["rejected"].get(f, 0) for f in sub["rejected"]}
             assert {f: c for f, c in new_rejects.items() if c} == dict.fromkeys(bad, 1), (key, sub)
-    after = {n: get_status(ex.session, ex.bench, n) for n in ("meter", "estimator")}
+    after = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
     # The good blocks belong to no run: ignored, never processed (1 on the meter's input, 4 on the estimator's).
     assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 1
     assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 4
-    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench)
+    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
     result = ex(setup, runs["table2_1"])  # still working
     assert_same_result(result, run_in_process(setup, runs["table2_1"]))
 
@@ -195,8 +200,8 @@ def test_bad_start_run_is_refused_with_a_clear_error(bench_a, change, message):
         payload[k] = {**payload[k], **v} if isinstance(v, dict) else v
     for node in ("estimator", "meter", "platform"):
         with pytest.raises(CommandError, match=message):
-            call(ex.session, ex.bench, node, "start_run", payload, timeout_s=10)
-    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench)
+            call(ex.session, ex.bench, node, "start_run", payload, timeout_s=HANG_S)
+    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
 
 
 def test_a_run_at_another_sample_rate_than_the_nodes_is_refused(bench_a):
@@ -233,14 +238,15 @@ def test_bench_up_rejects_a_bad_config_and_starts_nothing(tmp_path):
     assert children() <= before
 
 
-def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0):
-    """An extra consumer of ``platform/casing`` (in this process) that takes ``every_s`` per block, and
-    ``stall_s`` more at block ``stall_at``."""
+def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0, session=None):
+    """An extra consumer of ``platform/casing`` (in this process; on ``session``, default the executor's)
+    that takes ``every_s`` per block, and ``stall_s`` more at block ``stall_at``."""
     def on_block(block):
         got.append(block.seq)
         time.sleep(every_s + (stall_s if block.seq == stall_at else 0.0))
 
-    return StreamSubscriber(ex.session, keys.stream(ex.bench, "platform", "casing"), on_block=on_block, capacity=2)
+    return StreamSubscriber(session or ex.session, keys.stream(ex.bench, "platform", "casing"), on_block=on_block,
+                            capacity=2)
 
 
 def _slow_consumer_run(ex, duration_s: float, every_s: float):
@@ -257,7 +263,7 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
     held_s = ex.last_status["platform"]["wall_s"]
     assert counters.gaps == 0 and counters.missing_blocks == 0 and got[-n_blocks:] == list(range(n_blocks))
     for node in ("meter", "estimator"):
-        for key, c in get_status(ex.session, ex.bench, node)["subscribers"].items():
+        for key, c in get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"].items():
             assert c["gaps"] == 0, (node, key)
     assert_same_result(result, run_in_process(setup, spec))
     return free_s, held_s, n_blocks
@@ -289,18 +295,18 @@ def test_two_benches_at_once_do_not_cross(bench_a):
     setup_b = lab_setup(cfg_b)
     runs_b = {r.name: r for r in campaign_runs(setup_b)}
     with NodeExecutor(cfg_b, f"tb{uuid.uuid4().hex[:6]}") as ex_b:
-        base = {ex: {n: get_status(ex.session, ex.bench, n) for n in ("meter", "estimator")} for ex in (ex_a, ex_b)}
+        base = {ex: {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")} for ex in (ex_a, ex_b)}
         out = {}
         threads = [threading.Thread(target=lambda ex=ex, s=s, spec=spec: out.setdefault(ex.bench, ex(s, spec)))
                    for ex, s, spec in ((ex_a, setup_a, runs_a["table2_2"]), (ex_b, setup_b, runs_b["single_theta_x"]))]
         for t in threads:
             t.start()
         for t in threads:
-            t.join(60)
+            t.join(HANG_S)
         assert set(out) == {ex_a.bench, ex_b.bench}
         for ex in (ex_a, ex_b):
             for n in ("meter", "estimator"):
-                st = get_status(ex.session, ex.bench, n)
+                st = get_status(ex.session, ex.bench, n, timeout_s=HANG_S)
                 assert st["ignored_blocks"] == base[ex][n]["ignored_blocks"], (ex.bench, n)  # nothing foreign
                 for key in st["subscribers"]:
                     assert keys.bench_of(key) == ex.bench
@@ -324,16 +330,17 @@ def test_bench_up_and_down(tmp_path):
 
         params = build(TransportParams, params_cfg["transport"], "transport")
         with open_session(params, bench) as s:
-            deadline = time.monotonic() + 30
-            while alive_nodes(s, bench) != {"router", "platform", "meter", "estimator"}:
-                assert time.monotonic() < deadline and up.poll() is None
+            deadline = time.monotonic() + HANG_S
+            while alive_nodes(s, bench, timeout_s=HANG_S) != {"router", "platform", "meter", "estimator"}:
+                assert up.poll() is None, f"bench up exited with status {up.returncode}"
+                assert time.monotonic() < deadline, f"the bench was not up within {HANG_S} s"
                 time.sleep(0.1)
         group = click.Group()
         register(group)
         result = CliRunner().invoke(group, ["down", "--bench", bench, "--config", str(path)])
         assert result.exit_code == 0, result.output
         assert "stopped estimator, meter, platform, router" in result.output
-        out, _ = up.communicate(timeout=20)
+        out, _ = up.communicate(timeout=HANG_S)
         assert up.returncode == 0 and f"bench {bench!r} up" in out and f"bench {bench!r} down" in out
     finally:
         up.kill()
@@ -351,9 +358,10 @@ def test_rerun_bridge_records_the_streams_of_a_run(bench_a, tmp_path, monkeypatc
     path = tmp_path / "up.rrd"
     with RerunBridge(ex.session, ex.bench, ex.cfg, rrd_path=path, live=False) as bridge:
         ex(setup, runs["table2_1"])
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + HANG_S
         # 25 blocks on each of the 5 time streams, and the final PSD (runs shorter than 20 averages)
-        while bridge.blocks < 5 * 25 + 1 and time.monotonic() < deadline:
+        while bridge.blocks < 5 * 25 + 1:
+            assert time.monotonic() < deadline, f"the bridge recorded {bridge.blocks} of {5 * 25 + 1} blocks"
             time.sleep(0.05)
         assert bridge.blocks == 5 * 25 + 1
     entities = {c.entity_path for c in rc.RrdReader(path).stream().to_chunks()}

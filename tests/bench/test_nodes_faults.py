@@ -1,7 +1,9 @@
 """Faults of the node processes during runs: killed and hung nodes, stalled consumers, gaps, bench tap.
 
-The bench here runs with ``--realtime`` (the platform paced at the sample clock), so a 2.5 s run lasts
-about 2.5 s and a fault can be placed inside it.
+The bench here runs with ``--realtime`` (the platform paced at the sample clock), so a run lasts at least
+its duration. A fault is injected once the run is seen streaming, into a run long enough (LONG_S) that it
+cannot end first; the tests check which node is reported and why, not how fast: the detection times are
+measured by ``benchmarks/bench_faults.py``.
 """
 
 import signal
@@ -25,7 +27,8 @@ from bench.transport.session import open_session
 from bench.transport.streams import StreamPublisher
 from tests.bench.test_nodes import assert_same_result, short_cfg, slow_subscriber
 
-DETECT_S = 2.0  # a lost node must end the run within this [s]
+HANG_S = 120.0  # hang guard only: no test here asserts a duration
+LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s)
 
 
 @pytest.fixture(scope="module")
@@ -40,35 +43,42 @@ def _process(ex, name):
     return [p for p in ex.launcher.processes if p.name == name][-1].proc
 
 
-def _run_with_fault(ex, setup, spec, at_s, fault):
-    """Run ``spec``; ``at_s`` after the call starts, apply ``fault()`` in a thread. Returns (exception or
-    result, time of the fault, time the call returned)."""
-    t_fault = []
+def _when_streaming(ex, fault, stop):
+    """Apply ``fault()`` once the platform reports its current run running with samples streamed."""
+    deadline = time.monotonic() + HANG_S
+    while not stop.is_set():
+        run = call(ex.session, ex.bench, "platform", "run_status", timeout_s=HANG_S)["run"]
+        if run is not None and run["state"] == "running" and run["samples"] > 0:
+            fault()
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return False
 
-    def inject():
-        time.sleep(at_s)
-        t_fault.append(time.monotonic())
-        fault()
 
-    th = threading.Thread(target=inject)
+def _run_with_fault(ex, spec, fault):
+    """Run ``spec`` for LONG_S and apply ``fault()`` while it streams; the RunIncomplete it raised."""
+    setup = lab_setup(ex.cfg, duration_s=LONG_S)
+    stop, injected = threading.Event(), []
+    th = threading.Thread(target=lambda: injected.append(_when_streaming(ex, fault, stop)))
     th.start()
     try:
-        out = ex(setup, spec)
-    except RunIncomplete as exc:
-        out = exc
-    t_end = time.monotonic()
-    th.join()
-    return out, t_fault[0], t_end
+        with pytest.raises(RunIncomplete) as info:
+            ex(setup, spec)
+    finally:
+        stop.set()
+        th.join(HANG_S)
+    assert injected == [True], "the fault was never injected"
+    return info.value
 
 
-def test_killed_node_ends_the_run_within_2_s_and_the_next_run_succeeds(rt_bench):
+def test_killed_node_ends_the_run_and_the_next_run_succeeds(rt_bench):
     ex, setup, runs = rt_bench
     meter = _process(ex, "meter")
-    out, t_kill, t_end = _run_with_fault(ex, setup, runs["table2_3"], 1.0, meter.kill)
-    assert isinstance(out, RunIncomplete), out
+    out = _run_with_fault(ex, runs["table2_3"], meter.kill)
     assert "run incomplete: node meter lost" in str(out)
-    assert t_end - t_kill < DETECT_S
-    assert meter.wait(5) == -signal.SIGKILL
+    assert meter.wait(HANG_S) == -signal.SIGKILL
     result = ex(setup, runs["table2_3"])  # the executor starts the meter again
     assert _process(ex, "meter").pid != meter.pid
     assert_same_result(result, run_in_process(setup, runs["table2_3"]))
@@ -78,29 +88,32 @@ def test_hung_node_is_lost_after_the_lease_and_the_next_run_succeeds(rt_bench):
     ex, setup, runs = rt_bench
     est = _process(ex, "estimator")
     try:
-        out, t_stop, t_end = _run_with_fault(ex, setup, runs["single_theta_z"], 0.8,
-                                             lambda: est.send_signal(signal.SIGSTOP))
+        out = _run_with_fault(ex, runs["single_theta_z"], lambda: est.send_signal(signal.SIGSTOP))
     finally:
         est.send_signal(signal.SIGCONT)
-    assert isinstance(out, RunIncomplete), out
     assert "run incomplete: node estimator lost" in str(out)
-    # Lease 1 s (transport.lease_ms) + the watch: within 2 s.
-    assert t_end - t_stop < DETECT_S
+    assert est.poll() is None  # alive: only stopped, the lease made it lost
     result = ex(setup, runs["single_theta_z"])  # it resumed and reconnected (or was restarted)
     assert_same_result(result, run_in_process(setup, runs["single_theta_z"]))
 
 
 def test_consumer_stalled_past_the_lease_sees_a_gap_and_the_run_is_unharmed(rt_bench):
-    ex, setup, runs = rt_bench
+    ex, _, runs = rt_bench
+    # A consumer on a session of its own holds block 3 for 2.5 s, past the 1 s lease (transport.lease_ms):
+    # zenoh closes that consumer's link; it reconnects and, as the run goes on (paced at the sample clock,
+    # 6 s), later blocks reveal the loss.
+    setup = lab_setup(ex.cfg, duration_s=6.0)
+    n_blocks = int(round(setup.duration_s * setup.fs_hz)) // setup.block_size
     got = []
-    # Past the 1 s lease: zenoh closes that consumer's link; it reconnects and, as the run goes on (paced
-    # at the sample clock), later blocks reveal the loss.
-    with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
+    with open_session(ex.params, ex.bench) as s, slow_subscriber(ex, got, stall_at=3, stall_s=2.5, session=s) as sub:
         result = ex(setup, runs["table2_2"])
-        time.sleep(0.5)
+        deadline = time.monotonic() + HANG_S
+        while got[-1:] != [n_blocks - 1]:  # the last block may still be on its way when the run is done
+            assert time.monotonic() < deadline, f"the consumer got blocks up to {got[-1:]} of {n_blocks}"
+            time.sleep(0.02)
         counters = sub.snapshot()
     assert counters.gaps >= 1 and counters.missing_blocks > 0  # reported, not silent
-    assert counters.accepted + counters.missing_blocks == 25 and got[-1] == 24
+    assert counters.accepted + counters.missing_blocks == n_blocks
     assert_same_result(result, run_in_process(setup, runs["table2_2"]))
 
 
@@ -109,13 +122,13 @@ def test_gap_on_an_input_ends_the_run_with_an_error_naming_the_stream(rt_bench):
     spec = runs["table2_1"]
     run_id = f"gap-{uuid.uuid4().hex[:6]}"
     call(ex.session, ex.bench, "meter", "start_run",
-         start_run_payload(run_id, dumps(setup.cfg), spec, setup.duration_s, setup.block_size), timeout_s=30)
+         start_run_payload(run_id, dumps(setup.cfg), spec, setup.duration_s, setup.block_size), timeout_s=HANG_S)
     stage, _ = make_platform_stage(setup, spec)
     key = keys.stream(ex.bench, "platform", "casing")
     with open_session(ex.params, ex.bench) as s:
         pub = StreamPublisher(s, key, PLATFORM_CASING.channels, PLATFORM_CASING.units, setup.fs_hz,
                               meta={"run_id": run_id})
-        assert pub.wait_matching(5)
+        assert pub.wait_matching(HANG_S), f"the meter never subscribed to {key}"
         for k in range(5):
             block = stage.process(setup.block_size).casing_acceleration
             if k == 2:  # not sent: a gap of one block
@@ -123,39 +136,44 @@ def test_gap_on_an_input_ends_the_run_with_an_error_naming_the_stream(rt_bench):
                 pub.next_sample += setup.block_size
             else:
                 pub.put(block)
-        deadline = time.monotonic() + 5
-        while (st := call(ex.session, ex.bench, "meter", "run_status")["run"])["state"] == "running" \
-                and time.monotonic() < deadline:
+        deadline = time.monotonic() + HANG_S
+        while (st := call(ex.session, ex.bench, "meter", "run_status", timeout_s=HANG_S)["run"])["state"] == "running":
+            assert time.monotonic() < deadline, f"the meter's run never ended after the gap: {st}"
             time.sleep(0.05)
         pub.close()
     assert st["run_id"] == run_id and st["state"] == "error"
     assert f"meter: gap on {key}: seq 1 -> 3 (1 blocks)" in st["error"]
     assert st["samples"] == 2 * setup.block_size  # nothing after the gap was processed
-    assert get_status(ex.session, ex.bench, "meter")["subscribers"][key]["gaps"] >= 1
+    assert get_status(ex.session, ex.bench, "meter", timeout_s=HANG_S)["subscribers"][key]["gaps"] >= 1
     # The node stays up; the next run through the executor succeeds.
     assert_same_result(ex(setup, runs["table2_1"]), run_in_process(setup, runs["table2_1"]))
 
 
 def test_bench_tap_prints_rate_gaps_and_channel_statistics(rt_bench):
-    ex, setup, runs = rt_bench
+    ex, _, runs = rt_bench
+    # A 6 s run (60 blocks on meter/sensors); the tap joins once it streams and stops after 10 blocks.
+    setup = lab_setup(ex.cfg, duration_s=6.0)
     group = click.Group()
     register(group)
-    out = {}
+    out, streaming = {}, threading.Event()
     th = threading.Thread(target=lambda: out.setdefault("result", ex(setup, runs["table2_4"])))
     th.start()
-    time.sleep(0.5)
-    key = keys.stream(ex.bench, "meter", "sensors")
-    cfg_path = ex.config_path
-    res = CliRunner().invoke(group, ["tap", key, "--duration", "1.5", "--config", str(cfg_path)])
-    th.join(30)
+    try:
+        assert _when_streaming(ex, streaming.set, threading.Event()), "the run never streamed"
+        key = keys.stream(ex.bench, "meter", "sensors")
+        res = CliRunner().invoke(group, ["tap", key, "--max-blocks", "10", "--duration", str(HANG_S),
+                                         "--config", str(ex.config_path)])
+    finally:
+        th.join(HANG_S)
     assert res.exit_code == 0, res.output
     text = res.output
     assert f"total {key}" in text and "gaps 0" in text and "rejected 0" in text
     assert "s1 [m]: mean" in text and "s2 [m]: mean" in text
     total = text[text.index(f"total {key}"):]
-    rate = float(total.split(" samples/s")[0].rsplit(", ", 1)[1])
-    # Paced at the sample clock: ~24 000 samples/s; allow for the tap's start and end inside the run.
-    assert 0.5 * setup.fs_hz < rate < 1.2 * setup.fs_hz, total
+    assert f"(10 blocks, fs {setup.fs_hz:g} Hz)" in total, total
+    blocks_s, samples_s = (float(total.split(unit)[0].rsplit(" ", 1)[1]) for unit in (" blocks/s", " samples/s"))
+    # The rates are the same count per second: samples/s = blocks/s x block size (to the printed 0.1).
+    assert samples_s == pytest.approx(blocks_s * setup.block_size, abs=0.05 * setup.block_size + 0.05), total
     assert np.isfinite(out["result"].estimate.delta_phi_rms_rad)
 
 
@@ -169,7 +187,7 @@ def test_reproduce_through_failing_nodes_raises_and_writes_no_table(rt_bench, tm
 
     def kill_platform_when_streaming():  # during the first run (single_y)
         while not stop.is_set():
-            run = call(ex.session, ex.bench, "platform", "run_status")["run"]
+            run = call(ex.session, ex.bench, "platform", "run_status", timeout_s=HANG_S)["run"]
             if run is not None and run["state"] == "running" and run["samples"] > 0:
                 _process(ex, "platform").kill()
                 return
