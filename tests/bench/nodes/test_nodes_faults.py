@@ -25,7 +25,7 @@ from bench.transport import keys
 from bench.transport.node import call, get_status
 from bench.transport.session import open_session
 from bench.transport.streams import StreamPublisher
-from tests.bench.test_nodes import assert_same_result, short_cfg, slow_subscriber
+from tests.bench.nodes.test_nodes import assert_same_result, short_cfg, slow_subscriber
 
 HANG_S = 120.0  # hang guard only: no test here asserts a duration
 LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s)

@@ -273,7 +273,7 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
 def test_slow_consumer_loses_nothing(bench_a):
     # Every block reaches a consumer that takes 20 ms per block, the other nodes see no gap and the run's
     # result is unchanged. (That the producer is held back is checked where it does not depend on the
-    # kernel's socket buffers: tests/bench/test_transport_streams.py, and the slow test below.)
+    # kernel's socket buffers: tests/bench/transport/test_streams.py, and the slow test below.)
     # Slow-marked: on a loaded 2-core machine the held-back router once stalled the meter -> estimator
     # streams until the run's 30 s no-progress limit (a known limit of one router for all streams).
     _slow_consumer_run(bench_a[0], duration_s=20.0, every_s=0.02)

@@ -253,7 +253,7 @@ def test_served_grpc_binds_loopback_only(tmp_path, params):
     with RerunRecorder("test-bench", "run", tmp_path / "s.rrd", True, None, p, quiet=True) as rec:
         assert rec.live_url == f"rerun+http://127.0.0.1:{port}/proxy"
         assert _listeners(port) == {"0100007F"}  # 127.0.0.1, and nothing on 0.0.0.0 or ::
-        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        socket.create_connection(("127.0.0.1", port), timeout=60).close()  # hang guard
 
 
 def test_connect_streams_to_a_server_and_skips_an_absent_one(tmp_path, params, capsys):
