@@ -39,8 +39,10 @@ HANG_S = 120.0
 
 
 def short_cfg(**extra):
-    """The default config with 2.5 s runs and a rendezvous router on a free loopback port."""
-    return merge(merge(load_config(), SHORT), {"transport": {"rendezvous": f"tcp/127.0.0.1:{free_port()}"}, **extra})
+    """The default config with 2.5 s runs and a rendezvous router on a free loopback port; the launcher
+    waits up to HANG_S for a node to come up (a hang guard: a loaded machine starts processes slowly)."""
+    transport = {"rendezvous": f"tcp/127.0.0.1:{free_port()}", "ready_timeout_s": HANG_S}
+    return merge(merge(load_config(), SHORT), {"transport": transport, **extra})
 
 
 def children() -> set[int]:

@@ -126,7 +126,7 @@ def test_node_stops_when_its_launcher_is_gone(params, bench):
 
 
 def test_launch_status_and_down(tmp_path, bench):
-    params = loopback_params()  # a router of its own, started by the launcher
+    params = loopback_params(ready_timeout_s=HANG_S)  # a router of its own, started by the launcher
     argv = demo_argv(bench, params.rendezvous, "--rate", "20", "--linger")
     with launch({"demo": argv}, bench, params=params, log_dir=tmp_path, ready_timeout_s=HANG_S) as bench_procs:
         assert bench_procs.alive() == {"router", "demo"}
@@ -142,14 +142,14 @@ def test_launch_status_and_down(tmp_path, bench):
 
 
 def test_launch_names_a_node_that_exits(bench):
-    params = loopback_params()
+    params = loopback_params(ready_timeout_s=HANG_S)
     bad = [sys.executable, "-c", "raise SystemExit(3)"]
     with pytest.raises(LaunchError, match="node 'bad' exited with status 3"):
         launch({"bad": bad}, bench, params=params)
 
 
 def test_launch_names_a_node_that_never_comes_up(bench):
-    params = loopback_params()
+    params = loopback_params(ready_timeout_s=HANG_S)
     sleeper = [sys.executable, "-c", "import time; time.sleep(60)"]
     with Launcher(bench, params) as launcher:
         launcher.start_router()
