@@ -36,12 +36,20 @@ from bench.transport.testing import free_port
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
 HANG_S = 120.0
 """Hang guard only (queries, process start and exit): no test here asserts a duration."""
+LONG_LEASE_MS = 20_000
 
 
-def short_cfg(**extra):
-    """The default config with 2.5 s runs and a rendezvous router on a free loopback port; the launcher
-    waits up to HANG_S for a node to come up (a hang guard: a loaded machine starts processes slowly)."""
+def short_cfg(*, lease_ms: int | None = LONG_LEASE_MS, **extra):
+    """The default config with 2.5 s runs and a rendezvous router on a free loopback port.
+
+    The launcher waits up to HANG_S for a node to come up (a hang guard: a loaded machine starts processes
+    slowly). ``lease_ms`` (default LONG_LEASE_MS; None keeps transport.lease_ms, 1 s): the default lease
+    has dropped idle links under load (/work/shared notes; a query then finds no node), which is not what
+    these tests are about; the tests of lease-based detection (test_nodes_faults.py) keep it.
+    """
     transport = {"rendezvous": f"tcp/127.0.0.1:{free_port()}", "ready_timeout_s": HANG_S}
+    if lease_ms is not None:
+        transport["lease_ms"] = lease_ms
     return merge(merge(load_config(), SHORT), {"transport": transport, **extra})
 
 

@@ -33,7 +33,7 @@ LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s
 
 @pytest.fixture(scope="module")
 def rt_bench():
-    cfg = short_cfg()
+    cfg = short_cfg(lease_ms=None)  # the 1 s default lease: a hung node and a stalled consumer are seen by it
     setup = lab_setup(cfg)
     with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
