@@ -42,12 +42,14 @@ LONG_LEASE_MS = 20_000
 def short_cfg(*, lease_ms: int | None = LONG_LEASE_MS, **extra):
     """The default config with 2.5 s runs and a rendezvous router on a free loopback port.
 
-    The launcher waits up to HANG_S for a node to come up (a hang guard: a loaded machine starts processes
-    slowly). ``lease_ms`` (default LONG_LEASE_MS; None keeps transport.lease_ms, 1 s): the default lease
+    The launcher waits up to HANG_S for a node to come up, and a client up to HANG_S for the router (hang
+    guards: a loaded machine starts processes slowly; once, at load 17, `bench up` took over the default
+    10 s to start its router). ``lease_ms`` (default LONG_LEASE_MS; None keeps transport.lease_ms, 1 s): the default lease
     has dropped idle links under load (/work/shared notes; a query then finds no node), which is not what
     these tests are about; the tests of lease-based detection (test_nodes_faults.py) keep it.
     """
-    transport = {"rendezvous": f"tcp/127.0.0.1:{free_port()}", "ready_timeout_s": HANG_S}
+    transport = {"rendezvous": f"tcp/127.0.0.1:{free_port()}", "ready_timeout_s": HANG_S,
+                 "connect_timeout_ms": int(HANG_S * 1000)}
     if lease_ms is not None:
         transport["lease_ms"] = lease_ms
     return merge(merge(load_config(), SHORT), {"transport": transport, **extra})

@@ -19,7 +19,6 @@ from bench.recording.view import (
     RerunRecorder,
     block_start_index,
     display_indices,
-    rerun_params,
     rotation_matrix,
     rotation_vector_to_quaternion,
     sample_times_ns,
@@ -40,7 +39,7 @@ def _private_rerun_home(tmp_path, monkeypatch):
 
 @pytest.fixture
 def params() -> RerunParams:
-    return rerun_params(load_config())
+    return build(RerunParams, load_config()["rerun"], "rerun")  # the caller builds them: the recorder reads no config
 
 
 def _chunks(path: Path, entity: str, static: bool = False) -> list:
