@@ -80,7 +80,11 @@ def signal_stop(params, session, sig) -> float:
             time.sleep(0.05)
         t0 = time.monotonic()
         proc.send_signal(sig)
-        proc.wait(60.0)
+        try:
+            proc.wait(60.0)
+        except subprocess.TimeoutExpired:  # observed once (of ~20) on a loaded machine: reported, not hidden
+            print(f"{sig.name}: the demo node did not exit within 60 s of the signal", flush=True)
+            return float("inf")
         return time.monotonic() - t0
     finally:
         proc.kill()
