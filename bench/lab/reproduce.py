@@ -25,7 +25,7 @@ import numpy as np
 from bench.config import dumps
 from bench.lab.executor import InProcessExecutor
 from bench.nodes.rerun_bridge import RerunBridge
-from bench.recording.view import rerun_params
+from bench.config import rerun_params
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
 from bench.report.tables import campaign_tables

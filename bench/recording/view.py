@@ -772,10 +772,3 @@ def _wait_port(ip: str, port: int, timeout_s: float, proc: subprocess.Popen[byte
             return False
         time.sleep(SPAWN_POLL_S)
     return False
-
-
-def rerun_params(cfg: dict[str, Any]) -> RerunParams:
-    """:class:`RerunParams` from a config tree's ``[rerun]`` section (see :func:`bench.config.load_config`)."""
-    from bench.config import build
-
-    return build(RerunParams, cfg["rerun"], "rerun")

@@ -9,7 +9,7 @@ from bench.lab.conformance import StreamAudit, run_checks
 from bench.lab.node_executor import NodeExecutor
 from bench.nodes.graph import GRAPH
 from bench.transport.codec import decode_block, encode_block
-from tests.bench.test_nodes import short_cfg
+from tests.bench.nodes.test_nodes import short_cfg
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,6 @@ from bench.recording.view import (
     RerunRecorder,
     block_start_index,
     display_indices,
-    rerun_params,
     rotation_matrix,
     rotation_vector_to_quaternion,
     sample_times_ns,
@@ -40,7 +39,7 @@ def _private_rerun_home(tmp_path, monkeypatch):
 
 @pytest.fixture
 def params() -> RerunParams:
-    return rerun_params(load_config())
+    return build(RerunParams, load_config()["rerun"], "rerun")  # the caller builds them: the recorder reads no config
 
 
 def _chunks(path: Path, entity: str, static: bool = False) -> list:
@@ -253,7 +252,7 @@ def test_served_grpc_binds_loopback_only(tmp_path, params):
     with RerunRecorder("test-bench", "run", tmp_path / "s.rrd", True, None, p, quiet=True) as rec:
         assert rec.live_url == f"rerun+http://127.0.0.1:{port}/proxy"
         assert _listeners(port) == {"0100007F"}  # 127.0.0.1, and nothing on 0.0.0.0 or ::
-        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        socket.create_connection(("127.0.0.1", port), timeout=60).close()  # hang guard
 
 
 def test_connect_streams_to_a_server_and_skips_an_absent_one(tmp_path, params, capsys):

@@ -12,7 +12,7 @@ import uuid
 import pytest
 
 from bench.config import dumps
-from tests.bench.test_nodes import short_cfg
+from tests.bench.nodes.test_nodes import short_cfg
 
 HANG_GUARD_S = 120.0  # only against a hang: every wait below is for an event
 

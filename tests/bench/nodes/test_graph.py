@@ -11,7 +11,7 @@ from bench.nodes import topics_doc
 from bench.nodes.common import START_ORDER, stream_rates
 from bench.runs.setup import campaign_runs, lab_setup
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "topics.md"
+DOC = Path(__file__).resolve().parents[3] / "docs" / "topics.md"
 SHORT = {"experiments": {"duration_s": 1.5, "discard_s": 0.25}, "estimator": {"welch": {"segment_length": 4800}}}
 
 
