@@ -5,7 +5,7 @@ Outputs in the folder ``out``:
 * ``table1.json|md|csv``, ``table2.json|md|csv``: the tables (numbers from the simulated signals);
 * ``fig*.png`` + ``fig*.csv``: Fig. 5, 6 (model) and Fig. 8, 9, 10 (measured against model);
 * ``report.md``: tables, figures and the readings chosen for what the paper leaves open;
-* ``config.toml``: the effective configuration;
+* ``config.toml``: the configuration the runs used (``--duration`` and ``--block-size`` included), documented;
 * ``run.rrd``: the Rerun recording (decimated signals and the spectra against model curves).
 """
 
@@ -22,10 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.config import dumps
+from bench.config import merge, render, rerun_params
 from bench.lab.executor import InProcessExecutor
 from bench.nodes.rerun_bridge import RerunBridge
-from bench.config import rerun_params
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
 from bench.report.tables import campaign_tables
@@ -169,7 +168,9 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     files += fig9_psd_estimates(results["broadband"], setup.nominal, out)
     t2_runs = sorted((r for r in results.values() if r.spec.kind is RunKind.TABLE2), key=lambda r: r.spec.experiment)
     files += fig10_disturbance_psds(t2_runs, out)
-    (out / "config.toml").write_text(dumps(cfg))
+    # The config the runs used: --duration and --block-size included, every key with its doc and unit.
+    used = merge(cfg, {"experiments": {"duration_s": setup.duration_s, "block_size": setup.block_size}})
+    (out / "config.toml").write_text(render(used))
     simulated = sum(r.duration_s for r in results.values())
     outcome = CampaignOutcome(t1, t2, results, wall, simulated, files)
     (out / "report.md").write_text(report_markdown(setup, outcome, how))

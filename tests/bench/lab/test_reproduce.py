@@ -8,14 +8,14 @@ import rerun.chunk as rc
 from bench.config import load_config, merge
 from bench.lab.reproduce import reproduce
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5},
-         "analysis": {"transmissibility": {"n_points": 2000}}}
+SHORT = {"experiments": {"discard_s": 0.5}, "analysis": {"transmissibility": {"n_points": 2000}}}
+DURATION_S = 2.5  # given as --duration would give it: config.toml must say so
 
 
 @pytest.fixture(scope="module")
 def outcome(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    return out, reproduce(merge(load_config(), SHORT), out, progress=False)
+    return out, reproduce(merge(load_config(), SHORT), out, DURATION_S, progress=False, in_process=True)
 
 
 def test_writes_tables_figures_report_config_and_recording(outcome):
@@ -27,7 +27,10 @@ def test_writes_tables_figures_report_config_and_recording(outcome):
                 "fig9_psd_estimates", "fig10_disturbance_psds", "fig11b_origin_shift"):
         assert (out / f"{fig}.png").exists() and (out / f"{fig}.csv").exists()
         assert f"{fig}.png" in (out / "report.md").read_text()
-    assert load_config(out / "config.toml") == merge(load_config(), SHORT)
+    written = (out / "config.toml").read_text()
+    assert load_config(out / "config.toml") == merge(load_config(), {**SHORT, "experiments": {
+        **SHORT["experiments"], "duration_s": DURATION_S}})
+    assert "duration_s = 2.5  # [s]" in written  # documented: the unit beside the key
 
 
 def test_table_schemas(outcome):
