@@ -5,14 +5,27 @@ bench.nodes ...`` with the effective config written to a TOML file, so the nodes
 client's config) and stops them all on exit, error or Ctrl-C; or it attaches to a bench already up
 (``bench up``) with ``launch=False``. Each run goes through :func:`bench.lab.executor.execute_run`, the
 same path as the in-process bench; this module supplies the Zenoh side of it (:class:`BenchClient`):
-commands watched for liveliness (a killed node is gone within milliseconds, a hung one after the link
-lease, ~1 s), ``cmd/run_status`` rounds, the result query, aborts. Before each run, nodes that exited are
-started again (and a node whose token stays missing is restarted), so the next run can succeed.
+commands and runs watched by :meth:`NodeExecutor.check_alive`, ``cmd/run_status`` rounds, the result
+query, aborts. Before each run, nodes that exited are started again (and a node that stays hung or
+invisible is restarted), so the next run can succeed.
+
+The watch names the node that failed first and how (:class:`NodeFault`, ``docs/topics.md``, "Failures"):
+
+- *killed*: its process exited (the launcher's process handle; its liveliness token goes at once too);
+- *hung*: no heartbeat (``cmfm/<bench>/<node>/heartbeat``, every 0.1 s from a thread of its own) for
+  :data:`HUNG_AFTER_S`; a stopped process is named as such. Independent of the link lease, which is long
+  (10 s) so that load never drops a link;
+- *link lost*: its token went while its process still runs;
+- the *router* (killed, hung, or this client's link to it lost) when that explains the others' silence.
+
+The failure is logged (stderr) the moment it is found, and the processes known to be hung are killed at
+once on teardown, so the error is out within 2 s of the fault.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import sys
@@ -32,7 +45,7 @@ from bench.nodes.common import NODE_NAMES, stream_rates
 from bench.nodes.estimator_node import RESULT_STREAM
 from bench.runs.setup import LabSetup, RunResult, RunSpec
 from bench.transport import keys
-from bench.transport.launcher import Launcher, LaunchError, launch
+from bench.transport.launcher import Launcher, LaunchError, NodeProcess, exit_cause, launch
 from bench.transport.node import LivelinessWatcher, call, get_status
 from bench.transport.protocol import CommandError, RunState, decode_zenoh_reply
 from bench.transport.session import TransportParams, open_session
@@ -52,6 +65,65 @@ ABORT_TIMEOUT_S = 0.5
 """Timeout of each ``cmd/abort_run`` after a failure [s]."""
 STALL_TIMEOUT_S = 30.0
 """Default: a run whose estimator makes no progress for this long is declared stalled [s]."""
+HUNG_AFTER_S = 1.0
+"""A node whose heartbeat (every ``bench.transport.node.HEARTBEAT_S`` = 0.1 s) has not arrived for this
+long is hung [s]. With the watch's :data:`POLL_S` and a ``run_status`` round (:data:`STATUS_TIMEOUT_S`)
+it is reported within ~1.6 s of its last heartbeat."""
+LINK_SETTLE_S = 0.2
+"""A token that went while its process still runs is judged this long after [s]: time for the process
+exit (killed) or the other tokens (router lost) to show, so the cause is the right one."""
+RECOVER_S = 3.0
+"""Before a run: how long a node that is hung or invisible may take to come back before it is
+restarted [s]."""
+
+log = logging.getLogger(__name__)
+
+
+class NodeFault(RunIncomplete):
+    """A run ended by a failed process: ``node`` (``router`` included), ``cause`` (``killed``, ``hung``,
+    ``link lost``, ``lost``) and ``detected_at`` (``time.monotonic()`` when the watch found it)."""
+
+    def __init__(self, message: str, node: str, cause: str, detected_at: float):
+        super().__init__(message)
+        self.node = node
+        self.cause = cause
+        self.detected_at = detected_at
+
+
+class HeartbeatWatch:
+    """Arrival time of every node's latest heartbeat (``cmfm/<bench>/*/heartbeat``)."""
+
+    def __init__(self, session: zenoh.Session, bench: str):
+        self._last: dict[str, float] = {}
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.all_heartbeats(bench), self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:  # zenoh's callback thread: quick, never blocks
+        try:
+            node = keys.parse(str(sample.key_expr)).node
+        except ValueError:
+            return
+        t = time.monotonic()
+        with self._lock:
+            self._last[node] = t
+
+    def last(self, node: str) -> float | None:
+        """``time.monotonic()`` of the latest heartbeat of ``node``; None before the first one."""
+        with self._lock:
+            return self._last.get(node)
+
+    def forget(self, node: str) -> None:
+        """Drop what was seen of ``node`` (it is restarted: wait for its first heartbeat again)."""
+        with self._lock:
+            self._last.pop(node, None)
+
+    def close(self) -> None:
+        if self._sub is not None:
+            try:
+                self._sub.undeclare()
+            except zenoh.ZError:
+                pass
+            self._sub = None
 
 
 def node_argv(name: str, bench: str, config_path: str | Path | None, realtime: bool = False) -> list[str]:
@@ -103,6 +175,9 @@ class NodeExecutor:
         self._stack = ExitStack()
         self._tmp: Path | None = None
         self._run_lock = threading.Lock()
+        self.heartbeats: HeartbeatWatch | None = None
+        self._gone_at: dict[str, float] = {}
+        self._reported: NodeFault | None = None
 
     # -------------------------------------------------------------- lifecycle
     def __enter__(self) -> NodeExecutor:
@@ -124,6 +199,7 @@ class NodeExecutor:
             if not self.watcher.wait(lambda alive: self._want() <= alive, self.params.ready_timeout_s):
                 raise RunIncomplete(f"bench {self.bench!r}: node(s) {', '.join(sorted(self._missing()))} not "
                                     f"running (start the bench with `bench up --bench {self.bench}`)")
+            self._watch_faults()
             return
         self._tmp = Path(tempfile.mkdtemp(prefix=f"cmfm-{self.bench}-"))
         self.config_path = self._tmp / "config.toml"
@@ -132,7 +208,25 @@ class NodeExecutor:
         self.launcher = launch({n: self.argv(n) for n in NODE_NAMES}, self.bench, params=self.params,
                                config_path=self.config_path, log_dir=logs)
         self.session, self.watcher = self.launcher.session, self.launcher.watcher
+        self._watch_faults()
         self._wait_idle(NODE_NAMES)
+
+    def _watch_faults(self) -> None:
+        """Heartbeats and the time each token went (for :meth:`check_alive`)."""
+        self.heartbeats = HeartbeatWatch(self.session, self.bench)
+        tokens = LivelinessWatcher(self.session, keys.all_alive(self.bench), self._token_changed)
+        self._stack.callback(tokens.close)
+        self._stack.callback(self.heartbeats.close)
+
+    def _token_changed(self, key: str, alive: bool) -> None:
+        try:
+            name = keys.parse(key).node
+        except ValueError:
+            return
+        if alive:
+            self._gone_at.pop(name, None)
+        else:
+            self._gone_at.setdefault(name, time.monotonic())
 
     def _wait_idle(self, names) -> None:
         """Wait until each node reports ``idle``: its token appears when its session opens, a little
@@ -151,9 +245,15 @@ class NodeExecutor:
                 time.sleep(POLL_S)
 
     def close(self, clean: bool = True) -> None:
-        """Stop every process started here (nodes, then the router) and close the session."""
+        """Stop every process started here (nodes, then the router; a hung one killed at once) and close
+        the session."""
+        if self.heartbeats is not None:
+            hung = [n for n in (keys.ROUTER_NODE, *NODE_NAMES) if self._hung_for(n) is not None]
+            self.heartbeats.close()
+        else:
+            hung = []
         if self.launcher is not None:
-            self.launcher.stop()
+            self.launcher.stop(kill=hung)
             self.launcher = None
         self._stack.close()
         self.session = self.watcher = None
@@ -194,21 +294,29 @@ class NodeExecutor:
             raise RunIncomplete(f"bench {self.bench!r}: {router[-1].describe_exit()}")
         restart = []
         for name in NODE_NAMES:
-            procs = [p for p in la.processes if p.name == name]
-            p = procs[-1] if procs else None
-            if p is not None and p.proc.poll() is None and name not in self._missing():
+            p = self._proc(name)
+
+            def healthy(p: NodeProcess | None = p, name: str = name) -> bool:
+                return (p is not None and p.proc.poll() is None and name not in self._missing()
+                        and self._hung_for(name) is None)
+
+            if healthy():
                 continue
             if p is not None and p.proc.poll() is None:
-                # Alive but not visible: give it the lease to come back (a stopped process resumes).
-                deadline = time.monotonic() + 2 * self.params.lease_ms / 1000
-                while name in self._missing() and p.proc.poll() is None and time.monotonic() < deadline:
+                # Running but hung or not visible: a short while to come back (a stopped process that
+                # resumes, a link that reconnects), else it is restarted.
+                deadline = time.monotonic() + RECOVER_S
+                while not healthy() and p.proc.poll() is None and not p.stopped() and time.monotonic() < deadline:
                     time.sleep(POLL_S)
-                if name not in self._missing():
+                if healthy():
                     continue
+                log.warning("node %s is %s: restarting it", name, "stopped" if p.stopped() else "hung or invisible")
                 p.proc.kill()
                 p.proc.wait()
             if p is not None:
                 la.processes.remove(p)  # Launcher.start refuses a name it has already started
+            if self.heartbeats is not None:
+                self.heartbeats.forget(name)
             la.start(name, self.argv(name))
             restart.append(name)
         if restart:
@@ -262,18 +370,75 @@ class NodeExecutor:
         return r.ok.payload.to_bytes()
 
     def check_alive(self, run_id: str) -> None:
-        missing = self._missing()
-        if missing:
-            name = sorted(missing, key=NODE_NAMES.index)[0]
-            raise RunIncomplete(f"run incomplete: node {name} lost{self._exit_note(name)} (run {run_id})")
+        """:class:`NodeFault` naming the process that failed first and how (module docstring)."""
+        fault = self.fault()
+        if fault is None:
+            return
+        node, cause, what = fault
+        now = time.monotonic()
+        message = f"run incomplete: {what} (run {run_id})"
+        if self._reported is None or self._reported.node != node:
+            log.error("%s", message)  # now, before the teardown of the bench
+        self._reported = NodeFault(message, node, cause, now)
+        raise self._reported
 
-    def _exit_note(self, name: str) -> str:
+    def _proc(self, name: str) -> NodeProcess | None:
         if self.launcher is None:
-            return ""
+            return None
         procs = [p for p in self.launcher.processes if p.name == name]
-        if procs and procs[-1].proc.poll() is not None:
-            return f"; {procs[-1].describe_exit()}"
-        return ""
+        return procs[-1] if procs else None
+
+    def _hung_for(self, name: str) -> float | None:
+        """How long the heartbeat of a node that is still running has been missing, past
+        :data:`HUNG_AFTER_S` (else None)."""
+        last = self.heartbeats.last(name) if self.heartbeats is not None else None
+        if last is None:
+            return None
+        p = self._proc(name)
+        if p is not None and p.proc.poll() is not None:
+            return None
+        age = time.monotonic() - last
+        return age if age > HUNG_AFTER_S else None
+
+    def fault(self) -> tuple[str, str, str] | None:
+        """``(node, cause, description)`` of the process that failed first, or None while all are well."""
+        now = time.monotonic()
+        alive = self.watcher.alive() if self.watcher is not None else set()
+        found: list[tuple[float, int, str, str, str]] = []  # (when, order, node, cause, description)
+        for order, name in enumerate((keys.ROUTER_NODE, *NODE_NAMES)):
+            who = "router" if name == keys.ROUTER_NODE else f"node {name}"
+            p = self._proc(name)
+            pid = f"process {p.proc.pid}" if p is not None else ""
+            gone = keys.alive(self.bench, name) not in alive
+            if p is not None and p.proc.poll() is not None:
+                found.append((self._gone_at.get(name, now), order, name, "killed",
+                              f"{who} {exit_cause(p.proc.returncode)} ({pid})"))
+            elif gone:
+                t_gone = self._gone_at.get(name, now)
+                if now - t_gone < LINK_SETTLE_S:
+                    continue  # judged in a moment: exit or router
+                if p is None:
+                    found.append((t_gone, order, name, "lost", f"{who} lost (its liveliness token went)"))
+                elif name == keys.ROUTER_NODE:
+                    found.append((t_gone, order, name, "link lost",
+                                  f"router link lost: this client lost the router ({pid} still running)"))
+                else:
+                    found.append((t_gone, order, name, "link lost",
+                                  f"{who} lost its link to the router ({pid} still running)"))
+            else:
+                age = self._hung_for(name)
+                if age is not None:
+                    stopped = p is not None and p.stopped()
+                    found.append((now - age, order, name, "hung",
+                                  f"{who} hung: no heartbeat for {age:.1f} s"
+                                  f" ({pid}{' is stopped' if stopped else ' still running'})"
+                                  if p is not None else f"{who} hung: no heartbeat for {age:.1f} s"))
+        if not found:
+            return None
+        router = [f for f in found if f[2] == keys.ROUTER_NODE]
+        # The router's failure silences every node: it is the cause, whatever was seen first.
+        pick = router[0] if router else min(found, key=lambda f: (f[0], f[1]))
+        return pick[2], pick[3], pick[4]
 
     def run_statuses(self) -> dict[str, dict[str, Any] | None]:
         """``cmd/run_status`` of every node, queried at once (a congested router delays all replies alike);
@@ -295,7 +460,8 @@ class NodeExecutor:
         if self.session is None:
             return
         for name in NODE_NAMES:
-            if name in self._missing():
+            p = self._proc(name)
+            if name in self._missing() or self._hung_for(name) is not None or (p is not None and p.proc.poll() is not None):
                 continue
             try:
                 call(self.session, self.bench, name, "abort_run", {"run_id": run_id, "reason": reason[:500]},

@@ -6,6 +6,7 @@ Layout (see ``docs/topics.md``)::
     cmfm/<bench>/<node>/status            queryable: JSON status of the node
     cmfm/<bench>/<node>/cmd/<command>     queryable: JSON command, JSON reply
     cmfm/<bench>/<node>/alive             liveliness token while the node runs
+    cmfm/<bench>/<node>/heartbeat         tiny put every 0.1 s while the node runs (hung-node watchdog)
 
 The bench name comes first after the prefix so that two benches on one machine (or one network) never
 see each other's data: every subscription and query of a bench is under ``cmfm/<bench>/``.
@@ -20,7 +21,8 @@ PREFIX = "cmfm"
 ALIVE = "alive"
 STATUS = "status"
 CMD = "cmd"
-RESERVED = frozenset({ALIVE, STATUS, CMD})
+HEARTBEAT = "heartbeat"
+RESERVED = frozenset({ALIVE, STATUS, CMD, HEARTBEAT})
 """Last chunks with a meaning of their own: not usable as stream names."""
 
 ROUTER_NODE = "router"
@@ -93,6 +95,16 @@ def alive(bench: str, node: str) -> str:
     return f"{node_root(bench, node)}/{ALIVE}"
 
 
+def heartbeat(bench: str, node: str) -> str:
+    """Heartbeat of a node: ``cmfm/<bench>/<node>/heartbeat``."""
+    return f"{node_root(bench, node)}/{HEARTBEAT}"
+
+
+def all_heartbeats(bench: str) -> str:
+    """Key expression matching every node's heartbeat of one bench: ``cmfm/<bench>/*/heartbeat``."""
+    return f"{bench_root(bench)}/*/{HEARTBEAT}"
+
+
 def all_alive(bench: str) -> str:
     """Key expression matching every node's liveliness token of one bench: ``cmfm/<bench>/*/alive``."""
     return f"{bench_root(bench)}/*/{ALIVE}"
@@ -115,7 +127,7 @@ def everything(bench: str) -> str:
 
 @dataclass(frozen=True)
 class KeyParts:
-    """A parsed bench key: ``kind`` is ``"stream"``, ``"status"``, ``"cmd"`` or ``"alive"``."""
+    """A parsed bench key: ``kind`` is ``"stream"``, ``"status"``, ``"cmd"``, ``"alive"`` or ``"heartbeat"``."""
 
     bench: str
     node: str
@@ -142,6 +154,8 @@ def parse(key: str) -> KeyParts:
         return KeyParts(bench, node, "alive")
     if rest == [STATUS]:
         return KeyParts(bench, node, "status")
+    if rest == [HEARTBEAT]:
+        return KeyParts(bench, node, "heartbeat")
     if len(rest) == 2 and rest[0] == CMD:
         return KeyParts(bench, node, "cmd", check_name(rest[1], "command name"))
     if len(rest) == 1:

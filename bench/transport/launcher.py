@@ -34,7 +34,7 @@ from typing import IO, Any
 import zenoh
 
 from bench.transport import keys
-from bench.transport.node import LAUNCHER_PID_ENV, LivelinessWatcher, all_status, shutdown_bench
+from bench.transport.node import DATA_ENDPOINT_ENV, LAUNCHER_PID_ENV, LivelinessWatcher, all_status, shutdown_bench
 from bench.transport.session import TransportParams, load_params, open_session, rendezvous_endpoint
 
 log = logging.getLogger(__name__)
@@ -60,7 +60,41 @@ class NodeProcess:
 
     def describe_exit(self) -> str:
         where = f"; see {self.log_path}" if self.log_path else ""
-        return f"node {self.name!r} exited with status {self.proc.returncode}{where}"
+        return f"node {self.name!r} {exit_cause(self.proc.returncode)}{where}"
+
+    def stopped(self) -> bool:
+        """Whether the process is stopped (SIGSTOP, state ``T`` in ``/proc/<pid>/stat``; Linux)."""
+        return process_state(self.proc.pid) in ("T", "t")
+
+
+def exit_cause(returncode: int | None) -> str:
+    """``"killed by SIGKILL"``, ``"exited with status 1"`` or ``"running"``."""
+    if returncode is None:
+        return "running"
+    if returncode < 0:
+        try:
+            return f"killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"killed by signal {-returncode}"
+    return f"exited with status {returncode}"
+
+
+def process_state(pid: int) -> str:
+    """The one-letter state of process ``pid`` from ``/proc`` (``R``, ``S``, ``T``, ``Z``...; "" if unknown)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rsplit(")", 1)[-1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
+def free_local_endpoint() -> str:
+    """``tcp/127.0.0.1:<port>`` on a port that was free a moment ago."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 class Launcher:
@@ -99,6 +133,7 @@ class Launcher:
         self._session_args = {"connect": connect, "listen": listen, "config_file": config_file}
         self.session: zenoh.Session | None = None
         self.watcher: LivelinessWatcher | None = None
+        self.data_endpoint: str | None = self.env.get(DATA_ENDPOINT_ENV) or None
 
     # ------------------------------------------------------------------ start
     def open(self, timeout_s: float | None = None) -> None:
@@ -128,7 +163,13 @@ class Launcher:
         self._stack.callback(self.watcher.close)
 
     def start_router(self, listen: Sequence[str] | None = None) -> NodeProcess:
-        """Start the rendezvous router (listening on ``listen``, default the rendezvous endpoint)."""
+        """Start the rendezvous router (listening on ``listen``, default the rendezvous endpoint).
+
+        The router process also runs the bench's private data router, on a free loopback port handed to
+        every process started afterwards in ``$CMFM_DATA_ENDPOINT`` (``docs/topics.md``, "Observers").
+        """
+        self.data_endpoint = self.env.get(DATA_ENDPOINT_ENV) or free_local_endpoint()
+        self.env[DATA_ENDPOINT_ENV] = self.data_endpoint
         argv = [sys.executable, "-m", "bench.transport.router", "--bench", self.bench]
         for ep in listen or [self.rendezvous]:
             argv += ["--listen", ep]
@@ -230,8 +271,16 @@ class Launcher:
                 signal.signal(signal.SIGTERM, restore)
 
     # ------------------------------------------------------------------ stop
-    def stop(self) -> dict[str, int | None]:
-        """Stop every process: nodes first (newest first), the router last; returns exit statuses."""
+    def stop(self, kill: Sequence[str] = ()) -> dict[str, int | None]:
+        """Stop every process: nodes first (newest first), the router last; returns exit statuses.
+
+        A stopped process (SIGSTOP) and the nodes named in ``kill`` (known to be hung) get SIGKILL at
+        once instead of waiting out the grace periods of SIGINT and SIGTERM.
+        """
+        now = [p for p in self.processes if p.proc.poll() is None and (p.name in kill or p.stopped())]
+        for p in now:
+            log.warning("node %s is hung or stopped: killed at once", p.name)
+            self._kill(p)
         nodes = [p for p in reversed(self.processes) if p.name != keys.ROUTER_NODE]
         routers = [p for p in self.processes if p.name == keys.ROUTER_NODE]
         for group in (nodes, routers):
@@ -243,6 +292,14 @@ class Launcher:
         self.session = None
         self.watcher = None
         return {p.name: p.proc.returncode for p in self.processes}
+
+    @staticmethod
+    def _kill(p: NodeProcess) -> None:
+        for sig in (signal.SIGKILL, signal.SIGCONT):
+            try:
+                p.proc.send_signal(sig)
+            except ProcessLookupError:
+                pass
 
     def _stop_group(self, group: list[NodeProcess]) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):

@@ -68,6 +68,12 @@ ROUTER_ADMIN = "@/*/router"
 """Admin-space key of the zenoh routers (read-only, enabled on the bench's router), used by :meth:`Node.flush`."""
 RESEND_S = 1.0
 """Interval between repeated shutdown commands to a node that is still alive [s]."""
+DATA_ENDPOINT_ENV = "CMFM_DATA_ENDPOINT"
+"""Set by the launcher: the endpoint of the bench's private data router. A node then carries its streams
+(publishers, subscribers, flush) on a second session, a client of that router, and puts a best-effort
+copy of every block on its public session for observers (``docs/topics.md``, "Observers")."""
+HEARTBEAT_S = 0.1
+"""Interval of a node's heartbeat on ``cmfm/<bench>/<node>/heartbeat`` [s], put by a thread of its own."""
 
 CommandHandler = Callable[[dict[str, Any]], Any]
 BytesHandler = Callable[[dict[str, Any]], bytes]
@@ -180,6 +186,7 @@ class Node:
         status_fn: Callable[[], Mapping[str, Any]] | None = None,
         handle_signals: bool = True,
         launcher_pid: int | None = None,
+        data_endpoint: str | None = None,
     ):
         self.bench = keys.check_name(bench, "bench name")
         self.name = keys.check_name(name, "node name")
@@ -192,6 +199,9 @@ class Node:
         if launcher_pid is None and os.environ.get(LAUNCHER_PID_ENV, "").isdigit():
             launcher_pid = int(os.environ[LAUNCHER_PID_ENV])
         self.launcher_pid = launcher_pid
+        if data_endpoint is None:
+            data_endpoint = os.environ.get(DATA_ENDPOINT_ENV) or None
+        self.data_endpoint = data_endpoint
         self.stop_event = threading.Event()
         self.stop_reason = ""
         self.state = "starting"
@@ -201,6 +211,7 @@ class Node:
         self._subscribers: list[StreamSubscriber] = []
         self._stack: ExitStack | None = None
         self._session: zenoh.Session | None = None
+        self._data: zenoh.Session | None = None
         self._watcher: LivelinessWatcher | None = None
         self._old_handlers: dict[int, Any] = {}
         self._t0 = time.monotonic()
@@ -211,6 +222,14 @@ class Node:
         if self._session is None:
             raise RuntimeError(f"node {self.name!r} is not open (use it in a with block)")
         return self._session
+
+    @property
+    def data_session(self) -> zenoh.Session:
+        """The session that carries the node's streams: the private data router's when the bench has
+        one (``data_endpoint``), else :attr:`session`."""
+        if self._data is not None:
+            return self._data
+        return self.session
 
     @property
     def stopping(self) -> bool:
@@ -232,6 +251,15 @@ class Node:
         stack = ExitStack()
         try:
             self._session = stack.enter_context(open_session(self.params, self.bench, **self._session_args))
+            if self.data_endpoint:
+                # The data path: a session of its own on the bench's private data router (as a router
+                # process: that router itself). Closed after the streams, before the public session.
+                if self.mode == "router":
+                    data = open_session(self.params, self.bench, mode="router", connect=[],
+                                        listen=[self.data_endpoint])
+                else:
+                    data = open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint])
+                self._data = stack.enter_context(data)
             stack.callback(self._close_streams)
             status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status)
             stack.callback(status.close)
@@ -244,7 +272,8 @@ class Node:
             self._install_signals(stack)
             if self.launcher_pid is not None:
                 threading.Thread(target=self._watch_launcher, name="launcher watch", daemon=True).start()
-            stack.callback(self.stop_event.set)  # ends the launcher watch
+            stack.callback(self.stop_event.set)  # ends the launcher watch and the heartbeat
+            self._start_heartbeat(stack)
             self.state = "ready"
             # The token last: whoever sees it can query status and commands at once.
             token = self._session.liveliness().declare_token(keys.alive(self.bench, self.name))
@@ -266,7 +295,7 @@ class Node:
         stack, self._stack = self._stack, None
         if stack is not None:
             stack.close()
-        self._session = None
+        self._session = self._data = None
 
     def flush(self, timeout_s: float | None = None, *, warn: bool = True) -> bool:
         """Wait until the router has taken every block this node has put so far; returns success.
@@ -280,7 +309,7 @@ class Node:
         if self.mode == "router":
             return True
         timeout_s = self.params.query_timeout_s if timeout_s is None else timeout_s
-        replies = list(self.session.get(ROUTER_ADMIN, timeout=timeout_s,
+        replies = list(self.data_session.get(ROUTER_ADMIN, timeout=timeout_s,
                                         congestion_control=zenoh.CongestionControl.BLOCK))
         if not replies and warn:
             log.warning("node %s/%s: no reply from the router within %s s; blocks in flight may be lost",
@@ -292,6 +321,37 @@ class Node:
             sub.close()
         for pub in self._publishers:
             pub.close()
+
+    def _start_heartbeat(self, stack: ExitStack) -> None:
+        """Put a tiny heartbeat every :data:`HEARTBEAT_S` from a thread of its own, independent of the
+        node's work: a busy node keeps beating (numpy releases the GIL, pure Python yields it every 5 ms),
+        a stopped or frozen process does not. The executor's watchdog reads it
+        (:mod:`bench.lab.node_executor`). Express, high priority, DROP: it never waits behind blocks."""
+        pub = self.session.declare_publisher(keys.heartbeat(self.bench, self.name),
+                                             congestion_control=zenoh.CongestionControl.DROP,
+                                             priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+        stop = threading.Event()
+        pid = os.getpid()
+
+        def beat() -> None:
+            seq = 0
+            while not stop.is_set():
+                try:
+                    pub.put(json.dumps({"node": self.name, "pid": pid, "seq": seq}))
+                except zenoh.ZError:
+                    return
+                seq += 1
+                stop.wait(HEARTBEAT_S)
+
+        thread = threading.Thread(target=beat, name="heartbeat", daemon=True)
+        thread.start()
+
+        def end() -> None:
+            stop.set()
+            thread.join(1.0)
+            pub.undeclare()
+
+        stack.callback(end)
 
     def _install_signals(self, stack: ExitStack) -> None:
         if not self.handle_signals or threading.current_thread() is not threading.main_thread():
@@ -313,8 +373,10 @@ class Node:
                   **kwargs: Any) -> StreamPublisher:
         """A :class:`StreamPublisher` on ``cmfm/<bench>/<node>/<stream>``, closed with the node and
         reported in its status."""
-        pub = StreamPublisher(self.session, keys.stream(self.bench, self.name, stream), channels, units, fs_hz,
-                              **kwargs)
+        if self._data is not None:
+            kwargs.setdefault("monitor", self.session)  # the observers' best-effort copy
+        pub = StreamPublisher(self.data_session, keys.stream(self.bench, self.name, stream), channels, units,
+                              fs_hz, **kwargs)
         self._publishers.append(pub)
         return pub
 
@@ -322,7 +384,7 @@ class Node:
         """A :class:`StreamSubscriber` on another node's stream ``cmfm/<bench>/<node>/<stream>``, closed
         with this node and reported in its status (capacity defaults to the config's)."""
         kwargs.setdefault("capacity", self.params.subscriber_capacity)
-        sub = StreamSubscriber(self.session, keys.stream(self.bench, node, stream), **kwargs)
+        sub = StreamSubscriber(self.data_session, keys.stream(self.bench, node, stream), **kwargs)
         self._subscribers.append(sub)
         return sub
 

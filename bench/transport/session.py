@@ -4,8 +4,9 @@ The bench is a star: one rendezvous *router* (:mod:`bench.transport.router`, sta
 listens on the rendezvous endpoint (loopback by default) and every node, tool and the launcher is a
 zenoh *client* of it (``transport.node_mode``; ``"peer"`` is possible: each peer then listens on its
 own ``tcp/127.0.0.1:0`` too). Multicast scouting is off (it does not work on a loopback-only host and
-would reach other machines). The link lease is short (``transport.lease_ms``), so a hung process is
-seen gone in about a second; a killed one at once.
+would reach other machines). The link lease (``transport.lease_ms``, 10 s) is long enough to survive a
+loaded host; hung processes are found by the heartbeat watchdog of :mod:`bench.lab.node_executor`, a
+killed one at once (its liveliness token goes).
 
 For a bench spread over several machines, the router listens on a LAN address and the nodes connect to
 it (``connect``/``listen`` overrides), or a Zenoh JSON5 config file is given, which is then used as is

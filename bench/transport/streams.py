@@ -126,6 +126,11 @@ class StreamPublisher(BlockPublisher):
 
     ``session`` is an open zenoh session; the other parameters are :class:`BlockPublisher`'s. Blocks go
     out with congestion control BLOCK and reliable delivery (back-pressure).
+
+    ``monitor`` is a second session (the node's session on the public router, see ``docs/topics.md``,
+    "Observers"): every block, encoded once, is also put there, under the same key, with congestion
+    control DROP and priority DATA_LOW, for outside observers. That copy never waits: a slow observer
+    loses blocks (its subscriber reports the gap), the data path does not notice.
     """
 
     def __init__(
@@ -138,18 +143,32 @@ class StreamPublisher(BlockPublisher):
         *,
         meta: Mapping[str, Any] | None = None,
         first_sample: int = 0,
+        monitor: zenoh.Session | None = None,
     ):
         pub = session.declare_publisher(
             str(key),
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
+        mon = None
+        send = pub.put
         try:
-            super().__init__(key, channels, units, fs_hz, pub.put, meta=meta, first_sample=first_sample)
+            if monitor is not None:
+                mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
+                                                priority=zenoh.Priority.DATA_LOW)
+
+                def send(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
+                    _data(payload)
+                    _mon(payload)
+
+            super().__init__(key, channels, units, fs_hz, send, meta=meta, first_sample=first_sample)
         except BaseException:
             pub.undeclare()
+            if mon is not None:
+                mon.undeclare()
             raise
         self._pub = pub
+        self._mon = mon
 
     @property
     def matching(self) -> bool:
@@ -171,6 +190,9 @@ class StreamPublisher(BlockPublisher):
         if self._pub is not None:
             self._pub.undeclare()
             self._pub = None
+        if self._mon is not None:
+            self._mon.undeclare()
+            self._mon = None
 
 
 @dataclass

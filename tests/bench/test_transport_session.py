@@ -21,7 +21,7 @@ def _get(conf, key):
 
 def test_defaults_build_from_config(params):
     assert params == build(TransportParams, load_config()["transport"], "transport")
-    assert params.node_mode == "client" and params.lease_ms == 1000 and params.shared_memory is False
+    assert params.node_mode == "client" and params.lease_ms == 10000 and params.shared_memory is False
 
 
 def test_rendezvous_derived_from_bench_name(params):
@@ -41,7 +41,7 @@ def test_client_defaults(params):
     assert _get(conf, "connect/endpoints") == [rendezvous_endpoint(params, "b1")]
     assert _get(conf, "listen/endpoints") == []
     assert _get(conf, "scouting/multicast/enabled") is False
-    assert _get(conf, "transport/link/tx/lease") == 1000
+    assert _get(conf, "transport/link/tx/lease") == 10000
     assert _get(conf, "transport/shared_memory/enabled") is False
     assert _get(conf, "connect/timeout_ms") == params.connect_timeout_ms
 
