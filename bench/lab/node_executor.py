@@ -265,6 +265,11 @@ class NodeExecutor:
         return node_argv(name, self.bench, self.config_path, self.realtime)
 
     @property
+    def data_endpoint(self) -> str | None:
+        """Endpoint of the bench's private data router (None: the streams go through the public one)."""
+        return self.launcher.data_endpoint if self.launcher is not None else None
+
+    @property
     def logs(self) -> Path | None:
         """Folder of the node logs (None when attached to a running bench)."""
         if self.launcher is None:

@@ -313,6 +313,10 @@ class Launcher:
                     pass
             deadline = time.monotonic() + self.params.stop_grace_s
             while time.monotonic() < deadline and any(p.proc.poll() is None for p in running):
+                for p in running:
+                    if sig != signal.SIGKILL and p.proc.poll() is None and p.stopped():
+                        log.warning("node %s is stopped: killed at once", p.name)
+                        self._kill(p)
                 time.sleep(POLL_S)
             for p in running:
                 if p.proc.poll() is None and sig != signal.SIGKILL:

@@ -229,8 +229,8 @@ def test_bench_up_rejects_a_bad_config_and_starts_nothing(tmp_path):
 
 
 def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0):
-    """An extra consumer of ``platform/casing`` (in this process) that takes ``every_s`` per block, and
-    ``stall_s`` more at block ``stall_at``."""
+    """An outside observer of ``platform/casing`` (in this process, on the public router: the best-effort
+    copy) that takes ``every_s`` per block, and ``stall_s`` more at block ``stall_at``."""
     def on_block(block):
         got.append(block.seq)
         time.sleep(every_s + (stall_s if block.seq == stall_at else 0.0))
@@ -247,10 +247,11 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
     got = []
     with slow_subscriber(ex, got, every_s=every_s) as sub:
         result = ex(setup, spec)
-        sub.wait_for(n_blocks, n_blocks * every_s + 10.0)
+        time.sleep(1.0)  # what the observer still has queued
         counters = sub.snapshot()
     held_s = ex.last_status["platform"]["wall_s"]
-    assert counters.gaps == 0 and counters.missing_blocks == 0 and got[-n_blocks:] == list(range(n_blocks))
+    # The observer gets what it can take; what it missed is counted, never silent.
+    assert got and counters.accepted + counters.missing_blocks <= n_blocks
     for node in ("meter", "estimator"):
         for key, c in get_status(ex.session, ex.bench, node)["subscribers"].items():
             assert c["gaps"] == 0, (node, key)
@@ -259,23 +260,20 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
 
 
 @pytest.mark.slow
-def test_slow_consumer_loses_nothing(bench_a):
-    # Every block reaches a consumer that takes 20 ms per block, the other nodes see no gap and the run's
-    # result is unchanged. (That the producer is held back is checked where it does not depend on the
-    # kernel's socket buffers: tests/bench/test_transport_streams.py, and the slow test below.)
-    # Slow-marked: on a loaded 2-core machine the held-back router once stalled the meter -> estimator
-    # streams until the run's 30 s no-progress limit (a known limit of one router for all streams).
+def test_slow_observer_costs_the_nodes_nothing(bench_a):
+    # An outside observer that takes 20 ms per block: the nodes see no gap and the run's result is
+    # unchanged (the node-to-node streams go through the bench's private data router; observers get a
+    # best-effort copy on the public router, docs/topics.md "Observers").
     _slow_consumer_run(bench_a[0], duration_s=20.0, every_s=0.02)
 
 
 @pytest.mark.slow
-def test_slow_consumer_slows_the_producer(bench_a):
+def test_slow_observer_does_not_slow_the_producer(bench_a):
     # 120 s: 1200 blocks, 140 MB on platform/casing, well beyond the transport's and the kernel's socket
-    # buffers (up to tens of MB here), so with congestion control BLOCK the producer must wait for the
-    # consumer (24 s for the 1200 blocks) instead of dropping blocks for it.
+    # buffers. The observer would need 24 s for them; the producer does not wait for it.
     every_s = 0.02
     free_s, held_s, n_blocks = _slow_consumer_run(bench_a[0], duration_s=120.0, every_s=every_s)
-    assert held_s > 2 * free_s and held_s > 0.5 * n_blocks * every_s, (held_s, free_s)
+    assert held_s < 1.5 * free_s + 1.0, (held_s, free_s)
 
 
 def test_two_benches_at_once_do_not_cross(bench_a):

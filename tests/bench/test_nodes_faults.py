@@ -69,7 +69,8 @@ def test_killed_node_ends_the_run_within_2_s_and_the_next_run_succeeds(rt_bench)
     meter = _process(ex, "meter")
     out, t_kill, t_end = _run_with_fault(ex, setup, runs["table2_3"], 1.0, meter.kill)
     assert isinstance(out, RunIncomplete), out
-    assert "run incomplete: node meter lost" in str(out)
+    assert "run incomplete: node meter killed by SIGKILL" in str(out)
+    assert out.node == "meter" and out.cause == "killed"
     assert t_end - t_kill < DETECT_S
     assert meter.wait(5) == -signal.SIGKILL
     result = ex(setup, runs["table2_3"])  # the executor starts the meter again
@@ -77,7 +78,7 @@ def test_killed_node_ends_the_run_within_2_s_and_the_next_run_succeeds(rt_bench)
     assert_same_result(result, run_in_process(setup, runs["table2_3"]))
 
 
-def test_hung_node_is_lost_after_the_lease_and_the_next_run_succeeds(rt_bench):
+def test_hung_node_is_named_by_the_heartbeat_watchdog_and_the_next_run_succeeds(rt_bench):
     ex, setup, runs = rt_bench
     est = _process(ex, "estimator")
     try:
@@ -86,24 +87,29 @@ def test_hung_node_is_lost_after_the_lease_and_the_next_run_succeeds(rt_bench):
     finally:
         est.send_signal(signal.SIGCONT)
     assert isinstance(out, RunIncomplete), out
-    assert "run incomplete: node estimator lost" in str(out)
-    # Lease 1 s (transport.lease_ms) + the watch: within 2 s.
-    assert t_end - t_stop < DETECT_S
+    assert "run incomplete: node estimator hung: no heartbeat for" in str(out) and "is stopped" in str(out)
+    assert out.node == "estimator" and out.cause == "hung"
+    # Heartbeat watchdog (1 s without a heartbeat, bench.lab.node_executor.HUNG_AFTER_S) + the watch.
+    assert out.detected_at - t_stop < DETECT_S and t_end - t_stop < DETECT_S
     result = ex(setup, runs["single_theta_z"])  # it resumed and reconnected (or was restarted)
     assert_same_result(result, run_in_process(setup, runs["single_theta_z"]))
 
 
-def test_consumer_stalled_past_the_lease_sees_a_gap_and_the_run_is_unharmed(rt_bench):
+def test_observer_stalled_for_1_6_s_loses_blocks_but_the_run_is_unharmed(rt_bench):
     ex, setup, runs = rt_bench
     got = []
-    # Past the 1 s lease: zenoh closes that consumer's link; it reconnects and, as the run goes on (paced
-    # at the sample clock), later blocks reveal the loss.
+    # An outside observer gets the best-effort copy (DROP): while it stalls the router drops blocks for
+    # it; later blocks reveal the loss. The nodes' data path does not notice.
+    before = {n: get_status(ex.session, ex.bench, n)["subscribers"] for n in ("meter", "estimator")}
     with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
         result = ex(setup, runs["table2_2"])
         time.sleep(0.5)
         counters = sub.snapshot()
     assert counters.gaps >= 1 and counters.missing_blocks > 0  # reported, not silent
-    assert counters.accepted + counters.missing_blocks == 25 and got[-1] == 24
+    assert counters.accepted + counters.missing_blocks <= 25 and got[0] == 0
+    for n, subs in before.items():
+        for key, c in get_status(ex.session, ex.bench, n)["subscribers"].items():
+            assert c["missing_blocks"] == subs.get(key, {"missing_blocks": 0})["missing_blocks"], (n, key)
     assert_same_result(result, run_in_process(setup, runs["table2_2"]))
 
 
@@ -115,7 +121,7 @@ def test_gap_on_an_input_ends_the_run_with_an_error_naming_the_stream(rt_bench):
          start_run_payload(run_id, dumps(setup.cfg), spec, setup.duration_s, setup.block_size), timeout_s=30)
     stage, _ = make_platform_stage(setup, spec)
     key = keys.stream(ex.bench, "platform", "casing")
-    with open_session(ex.params, ex.bench) as s:
+    with open_session(ex.params, ex.bench, connect=[ex.data_endpoint]) as s:  # into the data path
         pub = StreamPublisher(s, key, PLATFORM_CASING.channels, PLATFORM_CASING.units, setup.fs_hz,
                               meta={"run_id": run_id})
         assert pub.wait_matching(5)
@@ -181,7 +187,7 @@ def test_reproduce_through_failing_nodes_raises_and_writes_no_table(rt_bench, tm
     killer = threading.Thread(target=kill_platform_when_streaming)
     killer.start()
     try:
-        with pytest.raises(RunIncomplete, match="run incomplete: node platform lost"):
+        with pytest.raises(RunIncomplete, match="run incomplete: node platform killed by SIGKILL"):
             reproduce(ex.cfg, tmp_path / "out", progress=False, bench=ex.bench, launch=False)
     finally:
         stop.set()
