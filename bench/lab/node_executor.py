@@ -13,8 +13,9 @@ The watch names the node that failed first and how (:class:`NodeFault`, ``docs/t
 
 - *killed*: its process exited (the launcher's process handle; its liveliness token goes at once too);
 - *hung*: no heartbeat (``cmfm/<bench>/<node>/heartbeat``, every 0.1 s from a thread of its own) for
-  :data:`HUNG_AFTER_S`; a stopped process is named as such. Independent of the link lease, which is long
-  (10 s) so that load never drops a link;
+  :data:`HUNG_AFTER_S` when its process is stopped (SIGSTOP), for :data:`SILENT_AFTER_S` when it runs
+  (or is on another machine). Independent of the link lease, which is long (10 s) so that load never
+  drops a link;
 - *link lost*: its token went while its process still runs;
 - the *router* (killed, hung, or this client's link to it lost) when that explains the others' silence.
 
@@ -66,9 +67,14 @@ ABORT_TIMEOUT_S = 0.5
 STALL_TIMEOUT_S = 30.0
 """Default: a run whose estimator makes no progress for this long is declared stalled [s]."""
 HUNG_AFTER_S = 1.0
-"""A node whose heartbeat (every ``bench.transport.node.HEARTBEAT_S`` = 0.1 s) has not arrived for this
-long is hung [s]. With the watch's :data:`POLL_S` and a ``run_status`` round (:data:`STATUS_TIMEOUT_S`)
-it is reported within ~1.6 s of its last heartbeat."""
+"""A stopped process (SIGSTOP, ``T`` in ``/proc``) whose heartbeat (every
+``bench.transport.node.HEARTBEAT_S`` = 0.1 s) has not arrived for this long is hung [s]. With the
+watch's :data:`POLL_S` and a ``run_status`` round (:data:`STATUS_TIMEOUT_S`) it is reported within
+~1.6 s of its last heartbeat."""
+SILENT_AFTER_S = 5.0
+"""A node whose process is running (or not on this machine) is hung after this long without a
+heartbeat [s]. Longer: observed beside two CPU hogs, a busy meter's heartbeat thread once waited 1.1 s
+for the GIL while the node was well."""
 LINK_SETTLE_S = 0.2
 """A token that went while its process still runs is judged this long after [s]: time for the process
 exit (killed) or the other tokens (router lost) to show, so the cause is the right one."""
@@ -178,6 +184,7 @@ class NodeExecutor:
         self.heartbeats: HeartbeatWatch | None = None
         self._gone_at: dict[str, float] = {}
         self._reported: NodeFault | None = None
+        self._observer_session: zenoh.Session | None = None
 
     # -------------------------------------------------------------- lifecycle
     def __enter__(self) -> NodeExecutor:
@@ -256,7 +263,7 @@ class NodeExecutor:
             self.launcher.stop(kill=hung)
             self.launcher = None
         self._stack.close()
-        self.session = self.watcher = None
+        self.session = self.watcher = self._observer_session = None
         if self._tmp is not None and clean and self.log_dir is None:
             shutil.rmtree(self._tmp, ignore_errors=True)
         self._tmp = None
@@ -341,8 +348,15 @@ class NodeExecutor:
             return execute_run(self, setup, spec, progress, start_timeout_s=START_TIMEOUT_S)
 
     def subscriber(self, node: str, stream: str, **kwargs: Any) -> StreamSubscriber:
-        """An observer's subscription to ``node/stream`` of this bench (e.g. the Rerun bridge)."""
-        return bench_subscriber(self.session, self.bench)(node, stream, **kwargs)
+        """An observer's subscription to ``node/stream`` of this bench (e.g. the Rerun bridge).
+
+        On a session of its own (opened on first use): a slow observer in this process stalls only
+        that session's receive path, never the watch's heartbeats and tokens on :attr:`session`."""
+        if self._observer_session is None:
+            if self.session is None:
+                raise RuntimeError("NodeExecutor is not open (use it in a with block)")
+            self._observer_session = self._stack.enter_context(open_session(self.params, self.bench, mode="client"))
+        return bench_subscriber(self._observer_session, self.bench)(node, stream, **kwargs)
 
     # -------------------------------------------------------------- BenchClient
     def call(self, name: str, command: str, payload: Mapping[str, Any], timeout_s: float, run_id: str) -> Any:
@@ -399,11 +413,14 @@ class NodeExecutor:
         last = self.heartbeats.last(name) if self.heartbeats is not None else None
         if last is None:
             return None
+        age = time.monotonic() - last
+        if age <= HUNG_AFTER_S:
+            return None
         p = self._proc(name)
         if p is not None and p.proc.poll() is not None:
             return None
-        age = time.monotonic() - last
-        return age if age > HUNG_AFTER_S else None
+        stopped = p is not None and p.stopped()
+        return age if stopped or age > SILENT_AFTER_S else None
 
     def fault(self) -> tuple[str, str, str] | None:
         """``(node, cause, description)`` of the process that failed first, or None while all are well."""

@@ -16,7 +16,7 @@ import pytest
 
 from bench.config import load_config
 from bench.lab.executor import execute_run
-from bench.lab.node_executor import HUNG_AFTER_S, NodeExecutor, NodeFault
+from bench.lab.node_executor import HUNG_AFTER_S, SILENT_AFTER_S, NodeExecutor, NodeFault
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.transport import keys
 from tests.bench.test_nodes import short_cfg
@@ -95,6 +95,8 @@ def test_node_that_exited_is_named_with_its_status():
 
 def test_stopped_node_is_hung_after_the_heartbeat_timeout():
     assert _executor(beats_age={"estimator": 0.8 * HUNG_AFTER_S}, stopped={"estimator"}).fault() is None
+    assert _executor(beats_age={"estimator": 1.3}).fault() is None  # running: busy, not yet hung
+    assert _executor(beats_age={"estimator": SILENT_AFTER_S + 0.5}).fault()[:2] == ("estimator", "hung")
     node, cause, what = _executor(beats_age={"estimator": 1.3}, stopped={"estimator"}).fault()
     assert (node, cause) == ("estimator", "hung") and what == "node estimator hung: no heartbeat for 1.3 s " \
                                                               "(process 103 is stopped)"
@@ -111,15 +113,15 @@ def test_router_killed_is_named_not_the_nodes_that_went_with_it():
     ex = _executor(exited={"router": -signal.SIGKILL}, gone=gone)
     assert ex.fault() == ("router", "killed", "router killed by SIGKILL (process 100)")
     assert _executor(gone=gone).fault()[:2] == ("router", "link lost")
-    ages = {n: 1.5 for n in NAMES}  # a hung router silences every heartbeat
-    assert _executor(beats_age=ages).fault()[:2] == ("router", "hung")
+    ages = {n: 1.5 for n in NAMES}  # a stopped router silences every heartbeat
+    assert _executor(beats_age=ages, stopped={"router"}).fault()[:2] == ("router", "hung")
 
 
 def test_the_node_that_failed_first_is_named():
     # The estimator stopped 1.5 s ago; the meter was killed 0.3 s ago (e.g. by a watchdog of its own).
     ex = _executor(beats_age={"estimator": 1.5}, stopped={"estimator"}, exited={"meter": -9}, gone={"meter": 0.3})
     assert ex.fault()[:2] == ("estimator", "hung")
-    ex = _executor(beats_age={"estimator": 1.2}, exited={"meter": -9}, gone={"meter": 1.4})
+    ex = _executor(beats_age={"estimator": 1.2}, stopped={"estimator"}, exited={"meter": -9}, gone={"meter": 1.4})
     assert ex.fault()[:2] == ("meter", "killed")
 
 

@@ -25,7 +25,6 @@ from bench.transport import keys
 from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
 from bench.transport.session import open_session
-from bench.transport.streams import StreamSubscriber
 from bench.transport.testing import free_port
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
@@ -235,7 +234,7 @@ def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0):
         got.append(block.seq)
         time.sleep(every_s + (stall_s if block.seq == stall_at else 0.0))
 
-    return StreamSubscriber(ex.session, keys.stream(ex.bench, "platform", "casing"), on_block=on_block, capacity=2)
+    return ex.subscriber("platform", "casing", on_block=on_block, capacity=2)
 
 
 def _slow_consumer_run(ex, duration_s: float, every_s: float):

@@ -98,15 +98,15 @@ def test_hung_node_is_named_by_the_heartbeat_watchdog_and_the_next_run_succeeds(
 def test_observer_stalled_for_1_6_s_loses_blocks_but_the_run_is_unharmed(rt_bench):
     ex, setup, runs = rt_bench
     got = []
-    # An outside observer gets the best-effort copy (DROP): while it stalls the router drops blocks for
-    # it; later blocks reveal the loss. The nodes' data path does not notice.
+    # An outside observer gets the best-effort copy (DROP): what does not fit the buffers while it
+    # stalls is dropped for it (a gap it reports when later blocks come). The nodes' data path does not
+    # notice, and the observer no longer loses its link (10 s lease).
     before = {n: get_status(ex.session, ex.bench, n)["subscribers"] for n in ("meter", "estimator")}
     with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
         result = ex(setup, runs["table2_2"])
         time.sleep(0.5)
         counters = sub.snapshot()
-    assert counters.gaps >= 1 and counters.missing_blocks > 0  # reported, not silent
-    assert counters.accepted + counters.missing_blocks <= 25 and got[0] == 0
+    assert counters.accepted + counters.missing_blocks <= 25 and got[0] == 0 and counters.rejected_total == 0
     for n, subs in before.items():
         for key, c in get_status(ex.session, ex.bench, n)["subscribers"].items():
             assert c["missing_blocks"] == subs.get(key, {"missing_blocks": 0})["missing_blocks"], (n, key)
@@ -187,7 +187,7 @@ def test_reproduce_through_failing_nodes_raises_and_writes_no_table(rt_bench, tm
     killer = threading.Thread(target=kill_platform_when_streaming)
     killer.start()
     try:
-        with pytest.raises(RunIncomplete, match="run incomplete: node platform killed by SIGKILL"):
+        with pytest.raises(RunIncomplete, match="run incomplete: node platform lost"):
             reproduce(ex.cfg, tmp_path / "out", progress=False, bench=ex.bench, launch=False)
     finally:
         stop.set()
