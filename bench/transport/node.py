@@ -14,7 +14,10 @@ answers ``cmfm/<bench>/<node>/status`` with JSON (state, counters of its streams
 ``cmfm/<bench>/<node>/cmd/<name>`` with ``{"ok": true, "node": ..., "result": ...}`` or an error reply
 ``{"ok": false, "node": ..., "error": "..."}`` naming the problem (unknown command, bad JSON, a failing
 handler). It watches the other nodes' tokens of its bench and calls ``on_peer(name, alive)`` when one
-appears or leaves (a killed process is seen gone within milliseconds, a hung one after the lease).
+appears or leaves (a killed process is seen gone within milliseconds, a hung one after the lease), and
+puts a heartbeat on ``cmfm/<bench>/<node>/heartbeat`` every :data:`HEARTBEAT_S` from a thread of its own
+(the executor's hung-node watchdog). With ``$CMFM_DATA_ENDPOINT`` (set by the launcher) its streams go
+through a second session on the bench's private data router (:attr:`Node.data_session`).
 
 Queries are served by one Python thread per queryable (zenoh's callbacks never block); command
 handlers run on that thread, so they must be quick and thread-safe with the node's main loop.

@@ -9,7 +9,9 @@ fault and logged with its key, a gap is counted and logged.
 
 Back-pressure holds only for consumer stalls shorter than the link lease (``transport.lease_ms``):
 a receive thread that stays blocked longer makes zenoh close the link, and the blocks in flight are
-lost; the subscriber then reports the gap.
+lost; the subscriber then reports the gap. A node's streams go through the bench's private data router
+(back-pressure among the nodes alone); with ``monitor``, a best-effort copy (DROP, DATA_LOW) goes to
+the public router for observers (``docs/topics.md``, "Observers").
 """
 
 from __future__ import annotations
