@@ -212,7 +212,14 @@ def test_router_killed_is_named_and_a_stopped_node_does_not_delay_the_teardown()
         assert (err.node, err.cause) == ("router", "killed") and "router killed by SIGKILL" in str(err)
         print(f"killed router reported {err.detected_at - t_kill:.2f} s after SIGKILL")
         assert err.detected_at - t_kill < DETECT_S
-        _process(ex, "meter").send_signal(signal.SIGSTOP)
+        meter = _process(ex, "meter")
+        meter.send_signal(signal.SIGSTOP)
+        closing = threading.Thread(target=ex.close, args=(False,))
         t_close = time.monotonic()
+        closing.start()
+        while meter.poll() is None and time.monotonic() - t_close < 10:
+            time.sleep(0.01)
+        t_dead = time.monotonic()
+        closing.join(30)
     # The stopped meter is killed at once, not after SIGINT and SIGTERM grace periods (2 x 3 s).
-    assert time.monotonic() - t_close < ex.params.stop_grace_s
+    assert meter.returncode == -signal.SIGKILL and t_dead - t_close < 1.0
