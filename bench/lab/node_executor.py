@@ -82,6 +82,9 @@ RECOVER_S = 3.0
 """Before a run: how long a node that is hung or invisible may take to come back before it is
 restarted [s]."""
 
+OBSERVER_CAPACITY = 256
+"""Blocks buffered per stream for an observer of :meth:`NodeExecutor.subscriber` (e.g. the Rerun bridge)."""
+
 log = logging.getLogger(__name__)
 
 
@@ -351,7 +354,10 @@ class NodeExecutor:
         """An observer's subscription to ``node/stream`` of this bench (e.g. the Rerun bridge).
 
         On a session of its own (opened on first use): a slow observer in this process stalls only
-        that session's receive path, never the watch's heartbeats and tokens on :attr:`session`."""
+        that session's receive path, never the watch's heartbeats and tokens on :attr:`session`. The
+        copy it gets is best-effort (``docs/topics.md``, "Observers"): the FIFO of :data:`OBSERVER_CAPACITY`
+        blocks absorbs the bursts of a run that streams faster than the observer takes them."""
+        kwargs.setdefault("capacity", OBSERVER_CAPACITY)
         if self._observer_session is None:
             if self.session is None:
                 raise RuntimeError("NodeExecutor is not open (use it in a with block)")
