@@ -358,6 +358,7 @@ class NodeExecutor:
         copy it gets is best-effort (``docs/topics.md``, "Observers"): the FIFO of :data:`OBSERVER_CAPACITY`
         blocks absorbs the bursts of a run that streams faster than the observer takes them."""
         kwargs.setdefault("capacity", OBSERVER_CAPACITY)
+        kwargs.setdefault("best_effort", True)
         if self._observer_session is None:
             if self.session is None:
                 raise RuntimeError("NodeExecutor is not open (use it in a with block)")

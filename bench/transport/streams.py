@@ -235,7 +235,7 @@ class _RateLimitedLog:
         self._last: dict[tuple[str, str], float] = {}
         self._suppressed: dict[tuple[str, str], int] = {}
 
-    def warning(self, key: str, kind: str, message: str) -> None:
+    def warning(self, key: str, kind: str, message: str, level: int = logging.WARNING) -> None:
         now = time.monotonic()
         k = (key, kind)
         if now - self._last.get(k, -np.inf) < LOG_INTERVAL_S:
@@ -243,7 +243,7 @@ class _RateLimitedLog:
             return
         more = self._suppressed.pop(k, 0)
         self._last[k] = now
-        log.warning("%s%s", message, f" (+{more} more since last report)" if more else "")
+        log.log(level, "%s%s", message, f" (+{more} more since last report)" if more else "")
 
 
 class BlockReceiver:
@@ -262,8 +262,10 @@ class BlockReceiver:
         on_block: Callable[[Block], None] | None = None,
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
+        best_effort: bool = False,
     ):
         self.key = str(key)
+        self.best_effort = best_effort
         self.expected_channels = expected_channels
         self.expected_fs = expected_fs
         self.on_block = on_block
@@ -300,7 +302,8 @@ class BlockReceiver:
                 self.counters.missing_blocks += gap.missing_blocks
                 self.counters.missing_samples += gap.missing_samples
         if gap is not None:
-            self._log.warning(key, "gap", str(gap))
+            # An observer's best-effort copy loses blocks by design: counted, logged at INFO.
+            self._log.warning(key, "gap", str(gap), logging.INFO if self.best_effort else logging.WARNING)
             if self.on_gap is not None:
                 self._call(self.on_gap, gap)
         if self.on_block is not None:
@@ -350,6 +353,9 @@ class StreamSubscriber:
         Called for every gap (after it is counted and logged), before the block after the gap.
     capacity : int
         Size of the bounded FIFO between zenoh and the drain thread (and of the :meth:`recv` queue).
+    best_effort : bool
+        An observer of the best-effort copy (``docs/topics.md``, "Observers"): gaps are counted as ever
+        but logged at INFO, not WARNING (they are expected when it falls behind).
     """
 
     def __init__(
@@ -363,13 +369,14 @@ class StreamSubscriber:
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
         capacity: int = 64,
+        best_effort: bool = False,
     ):
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity!r}")
         self.key = str(key)
         self.on_block = on_block
         self._rx = BlockReceiver(self.key, expected_channels=expected_channels, expected_fs=expected_fs,
-                                 on_block=on_block, on_error=on_error, on_gap=on_gap)
+                                 on_block=on_block, on_error=on_error, on_gap=on_gap, best_effort=best_effort)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))
