@@ -370,13 +370,21 @@ class NodeExecutor:
         """A command's result, watching liveliness while it waits: a node lost meanwhile raises
         :class:`RunIncomplete` at once instead of after ``timeout_s``."""
         what = f"command {command!r} on node {name!r} of bench {self.bench!r}"
+        t0 = time.monotonic()
         replies = self.session.get(keys.command(self.bench, name, command), payload=json.dumps(dict(payload)),
                                    timeout=timeout_s)
         while True:
             try:
                 reply = replies.try_recv()
             except zenoh.ZError:  # the query ended without a reply
-                raise CommandError(f"{what}: no reply within {timeout_s} s (is the node running?)") from None
+                waited = time.monotonic() - t0
+                # Early, it ended because the node or the router went: name that, not the query.
+                deadline = time.monotonic() + 2 * LINK_SETTLE_S
+                while time.monotonic() < deadline:
+                    self.check_alive(run_id)
+                    time.sleep(CALL_POLL_S)
+                raise CommandError(f"{what}: no reply (the query ended after {waited:.1f} s of {timeout_s} s; "
+                                   f"is the node running?)") from None
             if reply is not None:
                 return decode_zenoh_reply(reply, what)
             self.check_alive(run_id)
