@@ -225,8 +225,9 @@ class InProcessExecutor:
         for n in self.hub.nodes.values():
             n.close()
 
-    def subscriber(self, node: str, stream: str, **kwargs: Any):
-        """An observer's subscription to ``node/stream`` on the in-memory bus."""
+    def subscriber(self, node: str, stream: str, *, complete: bool = True, **kwargs: Any):
+        """An observer's subscription to ``node/stream`` on the in-memory bus (every block: ``complete``
+        is always true here)."""
         return self.hub.subscriber(node, stream, **kwargs)
 
     def __call__(self, setup: LabSetup, spec: RunSpec, progress: Progress | None = None) -> RunResult:

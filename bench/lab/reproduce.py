@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import time
+from functools import partial
 from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
@@ -158,7 +159,8 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     out.mkdir(parents=True, exist_ok=True)
     how = "in process (the nodes' code on the in-memory bus)" if in_process else "through the Zenoh nodes"
     with open_executor(cfg, in_process, bench=bench, launch=launch, log_dir=log_dir, realtime=realtime) as ex:
-        with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
+        record = partial(ex.subscriber, complete=True)  # the campaign's own recording: every block
+        with RerunBridge(record, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
                          live=rerun_live) as bridge:
             results, wall = run_campaign(setup, ex, progress, bridge.recorder)
     t1, t2 = campaign_tables(setup, results)

@@ -9,7 +9,9 @@ fault and logged with its key, a gap is counted and logged.
 
 Back-pressure holds only for consumer stalls shorter than the link lease (``transport.lease_ms``):
 a receive thread that stays blocked longer makes zenoh close the link, and the blocks in flight are
-lost; the subscriber then reports the gap.
+lost; the subscriber then reports the gap. A node's streams go through the bench's private data router
+(back-pressure among the nodes alone); with ``monitor``, a best-effort copy (DROP, DATA_LOW) goes to
+the public router for observers (``docs/topics.md``, "Observers").
 """
 
 from __future__ import annotations
@@ -124,6 +126,11 @@ class StreamPublisher(BlockPublisher):
     ``session`` is an open zenoh session; ``params`` (default ``TransportParams()``) gives the poll
     interval of :meth:`wait_matching`; the other parameters are :class:`BlockPublisher`'s. Blocks go out
     with congestion control BLOCK and reliable delivery (back-pressure).
+
+    ``monitor`` is a second session (the node's session on the public router, see ``docs/topics.md``,
+    "Observers"): every block, encoded once, is also put there, under the same key, with congestion
+    control DROP and priority DATA_LOW, for outside observers. That copy never waits: a slow observer
+    loses blocks (its subscriber reports the gap), the data path does not notice.
     """
 
     def __init__(
@@ -137,6 +144,7 @@ class StreamPublisher(BlockPublisher):
         meta: Mapping[str, Any] | None = None,
         first_sample: int = 0,
         params: TransportParams | None = None,
+        monitor: zenoh.Session | None = None,
     ):
         self.params = params or TransportParams()
         pub = session.declare_publisher(
@@ -144,12 +152,25 @@ class StreamPublisher(BlockPublisher):
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
+        mon = None
+        send = pub.put
         try:
-            super().__init__(key, channels, units, fs_hz, pub.put, meta=meta, first_sample=first_sample)
+            if monitor is not None:
+                mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
+                                                priority=zenoh.Priority.DATA_LOW)
+
+                def send(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
+                    _data(payload)
+                    _mon(payload)
+
+            super().__init__(key, channels, units, fs_hz, send, meta=meta, first_sample=first_sample)
         except BaseException:
             pub.undeclare()
+            if mon is not None:
+                mon.undeclare()
             raise
         self._pub = pub
+        self._mon = mon
 
     @property
     def matching(self) -> bool:
@@ -171,6 +192,9 @@ class StreamPublisher(BlockPublisher):
         if self._pub is not None:
             self._pub.undeclare()
             self._pub = None
+        if self._mon is not None:
+            self._mon.undeclare()
+            self._mon = None
 
 
 @dataclass
@@ -212,7 +236,7 @@ class _RateLimitedLog:
         self._last: dict[tuple[str, str], float] = {}
         self._suppressed: dict[tuple[str, str], int] = {}
 
-    def warning(self, key: str, kind: str, message: str) -> None:
+    def warning(self, key: str, kind: str, message: str, level: int = logging.WARNING) -> None:
         now = time.monotonic()
         k = (key, kind)
         if now - self._last.get(k, -np.inf) < self.interval_s:
@@ -220,7 +244,7 @@ class _RateLimitedLog:
             return
         more = self._suppressed.pop(k, 0)
         self._last[k] = now
-        log.warning("%s%s", message, f" (+{more} more since last report)" if more else "")
+        log.log(level, "%s%s", message, f" (+{more} more since last report)" if more else "")
 
 
 class BlockReceiver:
@@ -242,10 +266,12 @@ class BlockReceiver:
         log_interval_s: float = TransportParams.log_interval_s,
         max_bytes: int = TransportParams.max_block_bytes,
         max_channels: int = TransportParams.max_channels,
+        best_effort: bool = False,
     ):
         self.key = str(key)
         self.max_bytes = max_bytes
         self.max_channels = max_channels
+        self.best_effort = best_effort
         self.expected_channels = expected_channels
         self.expected_fs = expected_fs
         self.on_block = on_block
@@ -288,7 +314,8 @@ class BlockReceiver:
                 self.counters.missing_blocks += gap.missing_blocks
                 self.counters.missing_samples += gap.missing_samples
         if gap is not None:
-            self._log.warning(key, "gap", str(gap))
+            # An observer's best-effort copy loses blocks by design: counted, logged at INFO.
+            self._log.warning(key, "gap", str(gap), logging.INFO if self.best_effort else logging.WARNING)
             if self.on_gap is not None:
                 self._call(self.on_gap, gap)
         if self.on_block is not None:
@@ -341,6 +368,9 @@ class StreamSubscriber:
         default ``params.subscriber_capacity``.
     params : TransportParams, optional
         Capacity, poll intervals and timeouts; default ``TransportParams()``.
+    best_effort : bool
+        An observer of the best-effort copy (``docs/topics.md``, "Observers"): gaps are counted as ever
+        but logged at INFO, not WARNING (they are expected when it falls behind).
     """
 
     def __init__(
@@ -355,6 +385,7 @@ class StreamSubscriber:
         on_gap: Callable[[Gap], None] | None = None,
         capacity: int | None = None,
         params: TransportParams | None = None,
+        best_effort: bool = False,
     ):
         self.params = params or TransportParams()
         capacity = self.params.subscriber_capacity if capacity is None else capacity
@@ -365,7 +396,7 @@ class StreamSubscriber:
         self._rx = BlockReceiver(self.key, expected_channels=expected_channels, expected_fs=expected_fs,
                                  on_block=on_block, on_error=on_error, on_gap=on_gap,
                                  log_interval_s=self.params.log_interval_s, max_bytes=self.params.max_block_bytes,
-                                 max_channels=self.params.max_channels)
+                                 max_channels=self.params.max_channels, best_effort=best_effort)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))

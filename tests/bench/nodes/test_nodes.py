@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 import uuid
+from functools import partial
 
 import click
 import numpy as np
@@ -25,28 +26,23 @@ from bench.transport import keys
 from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
 from bench.transport.session import open_session
-from bench.transport.streams import StreamSubscriber
 from bench.transport.testing import free_port
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
 HANG_S = 120.0
 """Hang guard only (queries, process start and exit): no test here asserts a duration."""
-LONG_LEASE_MS = 20_000
 
 
-def short_cfg(*, lease_ms: int | None = LONG_LEASE_MS, **extra):
+def short_cfg(**extra):
     """The default config with 2.5 s runs and a rendezvous router on a free loopback port.
 
     The launcher waits up to HANG_S for a node to come up, and a client up to HANG_S for the router (hang
     guards: a loaded machine starts processes slowly; once, at load 17, `bench up` took over the default
-    10 s to start its router). ``lease_ms`` (default LONG_LEASE_MS; None keeps transport.lease_ms, 1 s): the default lease
-    has dropped idle links under load (/work/shared notes; a query then finds no node), which is not what
-    these tests are about; the tests of lease-based detection (test_nodes_faults.py) keep it.
+    10 s to start its router). The link lease is the default (10 s): hung nodes are found by the
+    executor's heartbeat watchdog, not by the lease.
     """
     transport = {"rendezvous": f"tcp/127.0.0.1:{free_port()}", "ready_timeout_s": HANG_S,
                  "connect_timeout_ms": int(HANG_S * 1000)}
-    if lease_ms is not None:
-        transport["lease_ms"] = lease_ms
     return merge(merge(load_config(), SHORT), {"transport": transport, **extra})
 
 
@@ -139,7 +135,7 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
     ex, setup, runs = bench_a
     rates = ex.rates
     before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
-    with open_session(ex.params, ex.bench) as s:
+    with open_session(ex.params, ex.bench, connect=[ex.data_endpoint]) as s:  # into the data path
         for layout in (s for s in GRAPH.streams if s.consumers):
             (node,) = layout.consumers
             key = keys.stream(ex.bench, layout.node, layout.name)
@@ -245,15 +241,14 @@ def test_bench_up_rejects_a_bad_config_and_starts_nothing(tmp_path):
     assert children() <= before
 
 
-def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0, session=None):
-    """An extra consumer of ``platform/casing`` (in this process; on ``session``, default the executor's)
-    that takes ``every_s`` per block, and ``stall_s`` more at block ``stall_at``."""
+def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0):
+    """An outside observer of ``platform/casing`` (in this process, on the public router: the best-effort
+    copy) that takes ``every_s`` per block, and ``stall_s`` more at block ``stall_at``."""
     def on_block(block):
         got.append(block.seq)
         time.sleep(every_s + (stall_s if block.seq == stall_at else 0.0))
 
-    return StreamSubscriber(session or ex.session, keys.stream(ex.bench, "platform", "casing"), on_block=on_block,
-                            capacity=2)
+    return ex.subscriber("platform", "casing", on_block=on_block, capacity=2)
 
 
 def _slow_consumer_run(ex, duration_s: float, every_s: float):
@@ -265,10 +260,11 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
     got = []
     with slow_subscriber(ex, got, every_s=every_s) as sub:
         result = ex(setup, spec)
-        sub.wait_for(n_blocks, n_blocks * every_s + 10.0)
+        time.sleep(1.0)  # what the observer still has queued
         counters = sub.snapshot()
     held_s = ex.last_status["platform"]["wall_s"]
-    assert counters.gaps == 0 and counters.missing_blocks == 0 and got[-n_blocks:] == list(range(n_blocks))
+    # The observer gets what it can take; what it missed is counted, never silent.
+    assert got and counters.accepted + counters.missing_blocks <= n_blocks
     for node in ("meter", "estimator"):
         for key, c in get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"].items():
             assert c["gaps"] == 0, (node, key)
@@ -277,23 +273,20 @@ def _slow_consumer_run(ex, duration_s: float, every_s: float):
 
 
 @pytest.mark.slow
-def test_slow_consumer_loses_nothing(bench_a):
-    # Every block reaches a consumer that takes 20 ms per block, the other nodes see no gap and the run's
-    # result is unchanged. (That the producer is held back is checked where it does not depend on the
-    # kernel's socket buffers: tests/bench/transport/test_streams.py, and the slow test below.)
-    # Slow-marked: on a loaded 2-core machine the held-back router once stalled the meter -> estimator
-    # streams until the run's 30 s no-progress limit (a known limit of one router for all streams).
+def test_slow_observer_costs_the_nodes_nothing(bench_a):
+    # An outside observer that takes 20 ms per block: the nodes see no gap and the run's result is
+    # unchanged (the node-to-node streams go through the bench's private data router; observers get a
+    # best-effort copy on the public router, docs/topics.md "Observers").
     _slow_consumer_run(bench_a[0], duration_s=20.0, every_s=0.02)
 
 
 @pytest.mark.slow
-def test_slow_consumer_slows_the_producer(bench_a):
+def test_slow_observer_does_not_slow_the_producer(bench_a):
     # 120 s: 1200 blocks, 140 MB on platform/casing, well beyond the transport's and the kernel's socket
-    # buffers (up to tens of MB here), so with congestion control BLOCK the producer must wait for the
-    # consumer (24 s for the 1200 blocks) instead of dropping blocks for it.
+    # buffers. The observer would need 24 s for them; the producer does not wait for it.
     every_s = 0.02
     free_s, held_s, n_blocks = _slow_consumer_run(bench_a[0], duration_s=120.0, every_s=every_s)
-    assert held_s > 2 * free_s and held_s > 0.5 * n_blocks * every_s, (held_s, free_s)
+    assert held_s < 1.5 * free_s + 1.0, (held_s, free_s)
 
 
 def test_two_benches_at_once_do_not_cross(bench_a):
@@ -364,7 +357,8 @@ def test_rerun_bridge_records_the_streams_of_a_run(bench_a, tmp_path, monkeypatc
         monkeypatch.setenv(var, str(tmp_path / "home" / var.lower()))
     ex, setup, runs = bench_a
     path = tmp_path / "up.rrd"
-    with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(ex.cfg), rrd_path=path, live=False) as bridge:
+    record = partial(ex.subscriber, complete=True)  # as bench reproduce records: on the data path, every block
+    with RerunBridge(record, ex.bench, ex.rates, rerun_params(ex.cfg), rrd_path=path, live=False) as bridge:
         ex(setup, runs["table2_1"])
         deadline = time.monotonic() + HANG_S
         # 25 blocks on each time stream the graph shows (drive on: all six), and the final PSD (runs

@@ -36,7 +36,7 @@ LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s
 
 @pytest.fixture(scope="module")
 def rt_bench():
-    cfg = short_cfg(lease_ms=None)  # the 1 s default lease: a hung node and a stalled consumer are seen by it
+    cfg = short_cfg()
     setup = lab_setup(cfg)
     with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
@@ -80,43 +80,48 @@ def test_killed_node_ends_the_run_and_the_next_run_succeeds(rt_bench):
     ex, setup, runs = rt_bench
     meter = _process(ex, "meter")
     out = _run_with_fault(ex, runs["table2_3"], meter.kill)
-    assert "run incomplete: node meter lost" in str(out)
+    assert "run incomplete: node meter killed by SIGKILL" in str(out)
+    assert out.node == "meter" and out.cause == "killed"
     assert meter.wait(HANG_S) == -signal.SIGKILL
     result = ex(setup, runs["table2_3"])  # the executor starts the meter again
     assert _process(ex, "meter").pid != meter.pid
     assert_same_result(result, run_in_process(setup, runs["table2_3"]))
 
 
-def test_hung_node_is_lost_after_the_lease_and_the_next_run_succeeds(rt_bench):
+def test_hung_node_is_named_by_the_heartbeat_watchdog_and_the_next_run_succeeds(rt_bench):
     ex, setup, runs = rt_bench
     est = _process(ex, "estimator")
     try:
         out = _run_with_fault(ex, runs["single_theta_z"], lambda: est.send_signal(signal.SIGSTOP))
     finally:
         est.send_signal(signal.SIGCONT)
-    assert "run incomplete: node estimator lost" in str(out)
-    assert est.poll() is None  # alive: only stopped, the lease made it lost
+    assert "run incomplete: node estimator hung: no heartbeat for" in str(out) and "is stopped" in str(out)
+    assert out.node == "estimator" and out.cause == "hung"
     result = ex(setup, runs["single_theta_z"])  # it resumed and reconnected (or was restarted)
     assert_same_result(result, run_in_process(setup, runs["single_theta_z"]))
 
 
-def test_consumer_stalled_past_the_lease_sees_a_gap_and_the_run_is_unharmed(rt_bench):
-    ex, _, runs = rt_bench
-    # A consumer on a session of its own holds block 3 for 2.5 s, past the 1 s lease (transport.lease_ms):
-    # zenoh closes that consumer's link; it reconnects and, as the run goes on (paced at the sample clock,
-    # 6 s), later blocks reveal the loss.
-    setup = lab_setup(ex.cfg, duration_s=6.0)
-    n_blocks = int(round(setup.duration_s * setup.fs_hz)) // setup.block_size
+def test_observer_stalled_for_1_6_s_loses_blocks_but_the_run_is_unharmed(rt_bench):
+    ex, setup, runs = rt_bench
     got = []
-    with open_session(ex.params, ex.bench) as s, slow_subscriber(ex, got, stall_at=3, stall_s=2.5, session=s) as sub:
+    # An outside observer gets the best-effort copy (DROP): what does not fit the buffers while it
+    # stalls is dropped for it (a gap it reports when later blocks come). The nodes' data path does not
+    # notice, and the observer does not lose its link (10 s lease).
+    before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S)["subscribers"] for n in ("meter", "estimator")}
+    n_blocks = int(round(setup.duration_s * setup.fs_hz)) // setup.block_size
+    with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
         result = ex(setup, runs["table2_2"])
         deadline = time.monotonic() + HANG_S
         while got[-1:] != [n_blocks - 1]:  # the last block may still be on its way when the run is done
             assert time.monotonic() < deadline, f"the consumer got blocks up to {got[-1:]} of {n_blocks}"
             time.sleep(0.02)
         counters = sub.snapshot()
-    assert counters.gaps >= 1 and counters.missing_blocks > 0  # reported, not silent
-    assert counters.accepted + counters.missing_blocks == n_blocks
+    # Nothing silently lost: what the observer did not get is counted as missing (up to its last block).
+    assert counters.accepted + counters.missing_blocks == got[-1] + 1 and got[0] == 0
+    assert counters.rejected_total == 0
+    for n, subs in before.items():
+        for key, c in get_status(ex.session, ex.bench, n, timeout_s=HANG_S)["subscribers"].items():
+            assert c["missing_blocks"] == subs.get(key, {"missing_blocks": 0})["missing_blocks"], (n, key)
     assert_same_result(result, run_in_process(setup, runs["table2_2"]))
 
 
@@ -128,7 +133,7 @@ def test_gap_on_an_input_ends_the_run_with_an_error_naming_the_stream(rt_bench):
          start_run_payload(run_id, dumps(setup.cfg), spec, setup.duration_s, setup.block_size), timeout_s=HANG_S)
     stage, _ = make_platform_stage(setup, spec)
     key = keys.stream(ex.bench, "platform", "casing")
-    with open_session(ex.params, ex.bench) as s:
+    with open_session(ex.params, ex.bench, connect=[ex.data_endpoint]) as s:  # into the data path
         pub = StreamPublisher(s, key, PLATFORM_CASING.channels, PLATFORM_CASING.units, setup.fs_hz,
                               meta={"run_id": run_id})
         assert pub.wait_matching(HANG_S), f"the meter never subscribed to {key}"
