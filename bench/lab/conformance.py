@@ -39,6 +39,7 @@ from bench.transport import keys
 from bench.transport.codec import Block
 from bench.transport.node import get_status
 from bench.transport.protocol import CommandError
+from bench.transport.session import open_session
 
 RUN_COMMANDS = ("start_run", "run_status", "abort_run", "shutdown")
 
@@ -147,7 +148,8 @@ def _error_reply(ex: NodeExecutor, node: str, command: str, payload: Mapping[str
 
 def _run_check(ex: NodeExecutor, setup, spec, node: str, record) -> None:
     audits = {s.path: StreamAudit(s, ex.rates.of(s)) for s in GRAPH.outputs(node, spec.drive_on)}
-    subs = [ex.subscriber(a.stream.node, a.stream.name, on_block=a.on_block) for a in audits.values()]
+    # On the data path (every block, as the node's consumers get them), not the observers' best-effort copy.
+    subs = [ex.subscriber(a.stream.node, a.stream.name, complete=True, on_block=a.on_block) for a in audits.values()]
     observed = _Observed(ex, node, audits)
     try:
         result = execute_run(observed, setup, spec, start_timeout_s=ex.params.start_run_timeout_s)
@@ -208,28 +210,38 @@ def _malformed_inputs(ex: NodeExecutor, node: str, record) -> None:
     if not inputs:
         record("malformed_input", True, f"node {node} consumes no stream")
         return
-    problems = []
-    for s in inputs:
-        key = keys.stream(ex.bench, s.node, s.name)
-        before = _rejected(ex, node, key)
-        pub = ex.session.declare_publisher(key)
-        try:
-            deadline = time.monotonic() + ex.params.ready_timeout_s
-            while not pub.matching_status.matching and time.monotonic() < deadline:
-                time.sleep(ex.params.match_poll_s)
-            pub.put(b"JUNK" + bytes(60))
-            while _rejected(ex, node, key) <= before and time.monotonic() < deadline:
-                time.sleep(ex.params.match_poll_s)
-        finally:
-            pub.undeclare()
-        if _rejected(ex, node, key) <= before:
-            problems.append(f"a malformed block on {key} was not counted as rejected")
+    problems, refused = [], []
+    connect = [ex.data_endpoint] if ex.data_endpoint else None  # where the node's inputs come from
+    with open_session(ex.params, ex.bench, mode="client", connect=connect) as session:
+        for s in inputs:
+            key = keys.stream(ex.bench, s.node, s.name)
+            before = _counters(ex, node, key)
+            pub = session.declare_publisher(key)
+            try:
+                deadline = time.monotonic() + ex.params.ready_timeout_s
+                while not pub.matching_status.matching and time.monotonic() < deadline:
+                    time.sleep(ex.params.match_poll_s)
+                pub.put(b"JUNK" + bytes(60))
+                while _counters(ex, node, key)[1] <= before[1] and time.monotonic() < deadline:
+                    time.sleep(ex.params.match_poll_s)
+            finally:
+                pub.undeclare()
+            received, rejected = _counters(ex, node, key)
+            if rejected > before[1]:
+                continue
+            if received == before[0]:  # never reached the node: the bench's access control dropped it
+                refused.append(key)
+            else:
+                problems.append(f"a malformed block on {key} reached the node but was not counted as rejected")
     if keys.alive(ex.bench, node) not in ex.watcher.alive():
         problems.append(f"node {node} is gone after the malformed blocks")
-    record("malformed_input", not problems, "; ".join(problems) or
-           f"rejected and counted on {', '.join(s.path for s in inputs)}; node still up")
+    detail = f"rejected and counted on {', '.join(s.path for s in inputs if keys.stream(ex.bench, s.node, s.name) not in refused) or 'none'}"
+    if refused:
+        detail += f"; refused by the bench's access control before the node: {', '.join(refused)}"
+    record("malformed_input", not problems, "; ".join(problems) or detail + "; node still up")
 
 
-def _rejected(ex: NodeExecutor, node: str, key: str) -> int:
-    status = get_status(ex.session, ex.bench, node, timeout_s=ex.params.query_timeout_s)
-    return int(status.get("subscribers", {}).get(key, {}).get("rejected_total", 0))
+def _counters(ex: NodeExecutor, node: str, key: str) -> tuple[int, int]:
+    """(received, rejected) blocks of ``node``'s subscriber on ``key``."""
+    sub = get_status(ex.session, ex.bench, node, timeout_s=ex.params.query_timeout_s).get("subscribers", {}).get(key, {})
+    return int(sub.get("received", 0)), int(sub.get("rejected_total", 0))

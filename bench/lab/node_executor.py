@@ -157,6 +157,7 @@ class NodeExecutor:
         self._reported: NodeFault | None = None
         self._observer_session: zenoh.Session | None = None
         self._recorder_session: zenoh.Session | None = None
+        self._attached_data_endpoint: str | None = None
 
     # -------------------------------------------------------------- lifecycle
     def __enter__(self) -> NodeExecutor:
@@ -250,8 +251,17 @@ class NodeExecutor:
 
     @property
     def data_endpoint(self) -> str | None:
-        """Endpoint of the bench's private data router (None: the streams go through the public one)."""
-        return self.launcher.data_endpoint if self.launcher is not None else None
+        """Endpoint of the bench's private data router (None: the streams go through the public one);
+        attached to a running bench, the router's status tells it."""
+        if self.launcher is not None:
+            return self.launcher.data_endpoint
+        if self._attached_data_endpoint is None and self.session is not None:
+            try:
+                status = get_status(self.session, self.bench, keys.ROUTER_NODE, timeout_s=self.params.query_timeout_s)
+                self._attached_data_endpoint = status.get("data_endpoint") or ""
+            except CommandError:
+                return None
+        return self._attached_data_endpoint or None
 
     @property
     def logs(self) -> Path | None:

@@ -431,7 +431,8 @@ class Node:
         body: dict[str, Any] = {
             "bench": self.bench, "node": self.name, "state": self.state, "pid": os.getpid(),
             "host": socket.gethostname(), "uptime_s": round(time.monotonic() - self._t0, 3),
-            "mode": self.mode, "peers": sorted(self.peers()), "commands": sorted(self._commands),
+            "mode": self.mode, "data_endpoint": self.data_endpoint, "peers": sorted(self.peers()),
+            "commands": sorted(self._commands),
             "publishers": {p.key: p.status() for p in self._publishers},
             "subscribers": {s.key: s.status() for s in self._subscribers},
         }

@@ -165,5 +165,5 @@ def test_config_show_prints_comments_and_units(tmp_path):
     result = CliRunner().invoke(cli, ["config", "show", "--config", str(path)])
     assert result.exit_code == 0, result.output
     assert "lease_ms = 700  # [ms]" in result.output
-    assert "# Link lease: a hung node is seen gone" in result.output
+    assert "# Link lease: zenoh closes a link that stays silent" in result.output
     assert tomllib.loads(result.output)["transport"]["lease_ms"] == 700

@@ -73,10 +73,10 @@ def test_a_dead_node_is_restarted_once_then_the_bench_stops_with_one_line(up):
     pid = int(out.wait_for(r"meter \(pid (\d+)\)").group(1))
     out.wait_for("stop with Ctrl-C")
     os.kill(pid, signal.SIGKILL)
-    again = err.wait_for(r"node 'meter' exited with status -9.*; restarted once \(pid (\d+)\)")
+    again = err.wait_for(r"node 'meter' killed by SIGKILL.*; restarted once \(pid (\d+)\)")
     os.kill(int(again.group(1)), signal.SIGKILL)
     assert proc.wait(HANG_GUARD_S) == 1
     err.wait_for("<eof>")
     errors = [line for line in err.lines if line.startswith("bench: error:")]
-    assert len(errors) == 1 and "node 'meter' exited with status -9" in errors[0] and "again" in errors[0]
+    assert len(errors) == 1 and "node 'meter' killed by SIGKILL" in errors[0] and "again" in errors[0]
     assert not any("Traceback" in line for line in err.lines + out.lines)

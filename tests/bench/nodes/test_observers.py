@@ -23,7 +23,7 @@ from bench.transport.node import get_status
 from bench.transport.session import rendezvous_endpoint
 from tests.bench.nodes.test_nodes import short_cfg
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import observers  # noqa: E402  (benchmarks/observers.py)
 
