@@ -86,7 +86,7 @@ class NodeExecutor:
 
     def __init__(self, cfg: Mapping[str, Any], bench: str | None = None, *, launch: bool = True,
                  realtime: bool = False, log_dir: str | Path | None = None,
-                 stall_timeout_s: float = STALL_TIMEOUT_S):
+                 stall_timeout_s: float = STALL_TIMEOUT_S, identities: bool = True):
         self.cfg = cfg
         self.bench = keys.check_name(bench or f"repro-{os.getpid()}", "bench name")
         self.params = build(TransportParams, cfg["transport"], "transport")
@@ -95,6 +95,7 @@ class NodeExecutor:
         self.realtime = realtime
         self.log_dir = None if log_dir is None else Path(log_dir)
         self.stall_timeout_s = float(stall_timeout_s)
+        self.identities = identities
         self.launcher: Launcher | None = None
         self.session = None
         self.watcher: LivelinessWatcher | None = None
@@ -130,7 +131,7 @@ class NodeExecutor:
         self.config_path.write_text(dumps(self.cfg))
         logs = self.log_dir if self.log_dir is not None else self._tmp / "logs"
         self.launcher = launch({n: self.argv(n) for n in NODE_NAMES}, self.bench, params=self.params,
-                               config_path=self.config_path, log_dir=logs)
+                               config_path=self.config_path, log_dir=logs, identities=self.identities)
         self.session, self.watcher = self.launcher.session, self.launcher.watcher
         self._wait_idle(NODE_NAMES)
 
@@ -244,9 +245,21 @@ class NodeExecutor:
             except zenoh.ZError:  # the query ended without a reply
                 raise CommandError(f"{what}: no reply within {timeout_s} s (is the node running?)") from None
             if reply is not None:
+                self.check_replier(name, reply, what)
                 return decode_zenoh_reply(reply, what)
             self.check_alive(run_id)
             time.sleep(CALL_POLL_S)
+
+    def check_replier(self, name: str, reply: zenoh.Reply, what: str) -> None:
+        """CommandError unless ``reply`` comes from node ``name``'s own session (the zenoh id the launcher
+        gave it): a reply from any other session (one that captured the command) is refused."""
+        zid = self.launcher.zids.get(name) if self.launcher is not None else None
+        if not zid:
+            return
+        got = reply.replier_id
+        if got is None or str(got.zid) != zid:
+            raise CommandError(f"{what}: reply from a foreign session {got.zid if got else '?'}, not node "
+                               f"{name}'s {zid}; refused")
 
     def drive(self, progress: Progress | None) -> None:
         """The platform node streams by itself once started."""

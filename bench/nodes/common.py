@@ -286,6 +286,19 @@ class RunNode:
             if run.finish(RunState.DONE):
                 self.ended(run)
 
+    def belongs(self, block: Any) -> bool:
+        """The ``accept`` predicate of the node's subscribers: whether ``block`` is of the active run.
+
+        Checked before the stream's order check (:class:`bench.transport.streams.BlockReceiver`), so a
+        block of another run (or with a forged ``run_id``) is counted here as ignored and never advances
+        the tracker of the run's stream: the real next block is still accepted.
+        """
+        run = self.run
+        if run is None or not run.active or block.meta.get("run_id") != run.run_id:
+            self.ignored_blocks += 1
+            return False
+        return True
+
     def current(self, block_meta: Mapping[str, Any]) -> RunRecord | None:
         """The active run a block belongs to, or None (then the block is counted as ignored)."""
         run = self.run

@@ -179,7 +179,8 @@ class EstimatorNode(RunNode):
         for lay in GRAPH.inputs(self.name):
             self.subs[lay.path] = node.subscriber(
                 lay.node, lay.name, expected_channels=list(lay.channels), expected_fs=rates.of(lay),
-                on_block=lambda block, lay=lay: self._on_block(lay, block), on_gap=self._on_gap)
+                on_block=lambda block, lay=lay: self._on_block(lay, block), on_gap=self._on_gap,
+                accept=self.belongs)
         node.add_command("result", self._cmd_result)
         node.add_queryable(RESULT_STREAM, lambda payload: self._result_bytes(payload.get("run_id")))
 

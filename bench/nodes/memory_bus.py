@@ -28,6 +28,11 @@ CommandHandler = Callable[[dict[str, Any]], Any]
 BytesHandler = Callable[[dict[str, Any]], bytes]
 
 
+def memory_producer(node: str) -> str:
+    """The ``producer`` of node ``node``'s blocks on the in-memory bus (in place of a zenoh session id)."""
+    return f"memory:{node}"
+
+
 class MemorySubscriber(BlockReceiver):
     """A subscriber on the hub: the reader's checks of :class:`BlockReceiver`, fed by the hub."""
 
@@ -53,6 +58,7 @@ class MemoryHub:
     def subscriber(self, node: str, stream: str, **kwargs: Any) -> MemorySubscriber:
         """Subscribe to ``cmfm/<bench>/<node>/<stream>`` (an observer, or a node's input)."""
         key = keys.stream(self.bench, node, stream)
+        kwargs.setdefault("producer", memory_producer(node))
         sub = MemorySubscriber(self, key, **kwargs)
         with self._lock:
             self._subs.setdefault(key, []).append(sub)
@@ -138,6 +144,7 @@ class MemoryNode:
     def publisher(self, stream: str, channels: Sequence[str], units: Sequence[str], fs_hz: float,
                   **kwargs: Any) -> BlockPublisher:
         key = keys.stream(self.bench, self.name, stream)
+        kwargs.setdefault("producer", memory_producer(self.name))
         pub = BlockPublisher(key, channels, units, fs_hz, lambda payload: self.hub.deliver(key, payload), **kwargs)
         self._publishers.append(pub)
         return pub

@@ -37,7 +37,8 @@ class MeterNode(RunNode):
         (source,) = GRAPH.inputs(self.name)
         self.source = source
         self.sub = node.subscriber(source.node, source.name, expected_channels=list(source.channels),
-                                   expected_fs=rates.of(source), on_block=self._on_block, on_gap=self._on_gap)
+                                   expected_fs=rates.of(source), on_block=self._on_block, on_gap=self._on_gap,
+                                   accept=self.belongs)
 
     def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
         self._close()

@@ -1,17 +1,19 @@
 """Sample blocks on the wire: a small fixed prefix, a JSON header, raw little-endian float64 samples.
 
-Layout of one block (schema version 1; ``docs/topics.md`` has it byte by byte)::
+Layout of one block (schema version 2; ``docs/topics.md`` has it byte by byte)::
 
     offset  size  type        field
     0       4     bytes       magic b"CMFB"
-    4       2     uint16 LE   schema version (1)
+    4       2     uint16 LE   schema version (2)
     6       4     uint32 LE   header length H in bytes
     10      H     UTF-8 JSON  header object, padded with spaces so that 10 + H is a multiple of 8
     10+H    8*C*N float64 LE  samples, C order (n_channels, n_samples): channel 0's N samples first
 
 The header holds ``seq``, ``first_sample``, ``fs_hz``, ``n_channels``, ``n_samples``, ``dtype``
-(``"<f8"``), ``channels``, ``units``, ``stream_id`` and optional extra keys (``run_id``, ``tag``, ...),
-which decode into :attr:`Block.meta`. Decoding validates everything and raises :class:`BlockError`
+(``"<f8"``), ``channels``, ``units``, ``stream_id``, ``stream`` (``"<node>/<name>"``: what the block is),
+``producer`` (the zenoh id of the session that made it) and optional extra keys (``run_id``, ``tag``,
+...), which decode into :attr:`Block.meta`. Schema 2 added ``stream`` and ``producer``: a block says
+what it is, so a reader can reject one that arrives under another stream's key. Decoding validates everything and raises :class:`BlockError`
 whose :attr:`~BlockError.fault` names what was wrong; :class:`StreamChecker` checks a sequence of blocks
 of one stream (monotonic ``seq`` and ``first_sample``, gaps).
 """
@@ -28,7 +30,7 @@ from typing import Any
 import numpy as np
 
 MAGIC = b"CMFB"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 DTYPE = "<f8"
 PREFIX = struct.Struct("<4sHI")
 """magic, schema version, header length: 10 bytes, little-endian, no padding."""
@@ -38,7 +40,7 @@ FS_RTOL = 1e-9
 """Relative tolerance of the sample-rate check (JSON writers in other languages may round the float)."""
 
 CORE_FIELDS = ("seq", "first_sample", "fs_hz", "n_channels", "n_samples", "dtype", "channels", "units",
-               "stream_id")
+               "stream_id", "stream", "producer")
 """Header keys with a fixed meaning; every other key goes to :attr:`Block.meta`."""
 
 
@@ -56,8 +58,13 @@ class Fault:
     SAMPLE_RATE = "sample_rate"
     NON_FINITE = "non_finite"
     NON_MONOTONIC = "non_monotonic"
+    WRONG_KEY = "wrong_key"
+    """The header's ``stream`` is not the stream of the key the block arrived on."""
+    FOREIGN_PRODUCER = "foreign_producer"
+    """The header's ``producer`` is not the session known to produce the stream."""
     ALL = ("bad_magic", "schema_version", "truncated", "bad_header", "dtype", "length_mismatch",
-           "channel_count", "channel_names", "sample_rate", "non_finite", "non_monotonic")
+           "channel_count", "channel_names", "sample_rate", "non_finite", "non_monotonic", "wrong_key",
+           "foreign_producer")
 
 
 class BlockError(ValueError):
@@ -91,6 +98,10 @@ class Block:
         Random id of the publisher instance: a new id means the stream restarted from ``seq`` 0.
     key : str
         Key expression the block arrived on ("" when decoded outside a subscriber).
+    stream : str
+        The stream the block says it belongs to (``"<node>/<name>"``, header ``stream``).
+    producer : str
+        The producer the block names (header ``producer``: a zenoh session id, or the in-process node).
     """
 
     seq: int
@@ -102,6 +113,8 @@ class Block:
     meta: dict[str, Any] = field(default_factory=dict)
     stream_id: str = ""
     key: str = ""
+    stream: str = ""
+    producer: str = ""
 
     @property
     def n_channels(self) -> int:
@@ -150,6 +163,8 @@ def encode_block(
     channels: Sequence[str],
     units: Sequence[str],
     stream_id: str = "",
+    stream: str = "",
+    producer: str = "",
     meta: Mapping[str, Any] | None = None,
 ) -> bytes:
     """Serialise one block (layout in the module docstring).
@@ -166,6 +181,9 @@ def encode_block(
         One unique channel name and one unit per row of ``data``.
     stream_id : str
         Id of the publishing stream instance (see :attr:`Block.stream_id`).
+    stream, producer : str
+        What the block is (``"<node>/<name>"``, :func:`bench.transport.keys.stream_label` of its key)
+        and who made it (the zenoh session id); see :attr:`Block.stream`, :attr:`Block.producer`.
     meta : mapping, optional
         Extra JSON-serialisable header keys (e.g. ``run_id``, ``tag``); must not reuse a core key.
 
@@ -201,6 +219,8 @@ def encode_block(
         "channels": list(channels),
         "units": list(units),
         "stream_id": str(stream_id),
+        "stream": str(stream),
+        "producer": str(producer),
     }
     for k, v in (meta or {}).items():
         if k in CORE_FIELDS:
@@ -275,6 +295,8 @@ def decode_block(
     channels = _header_field(header, "channels", list)
     units = _header_field(header, "units", list)
     stream_id = _header_field(header, "stream_id", str)
+    stream = _header_field(header, "stream", str)
+    producer = _header_field(header, "producer", str)
     if min(seq, first) < 0 or n_ch < 1 or n < 1 or not (math.isfinite(fs) and fs > 0):
         raise BlockError(Fault.BAD_HEADER, f"invalid seq/first_sample/n_channels/n_samples/fs_hz: "
                                            f"{seq}/{first}/{n_ch}/{n}/{fs}")
@@ -305,7 +327,7 @@ def decode_block(
         bad = np.argwhere(~finite)[0]
         raise BlockError(Fault.NON_FINITE, f"sample {bad[1]} of channel {channels[bad[0]]!r} is {data[tuple(bad)]}")
     meta = {k: v for k, v in header.items() if k not in CORE_FIELDS}
-    return Block(seq, first, fs, tuple(channels), tuple(units), data, meta, stream_id, key)
+    return Block(seq, first, fs, tuple(channels), tuple(units), data, meta, stream_id, key, stream, producer)
 
 
 @dataclass(frozen=True)

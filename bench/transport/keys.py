@@ -149,6 +149,15 @@ def parse(key: str) -> KeyParts:
     raise ValueError(f"key {key!r} has an unknown layout after {PREFIX}/{bench}/{node}/")
 
 
+def stream_label(key: str) -> str:
+    """What a block on ``key`` must say it is (header ``stream``): ``"<node>/<name>"`` for a bench stream
+    key ``cmfm/<bench>/<node>/<name>``, the key itself for any other key."""
+    parts = str(key).split("/")
+    if len(parts) == 4 and parts[0] == PREFIX:
+        return f"{parts[2]}/{parts[3]}"
+    return str(key)
+
+
 def bench_of(key_expr: str) -> str | None:
     """The bench name of a key expression, or None when that chunk is a wildcard or the key is foreign."""
     parts = str(key_expr).split("/")

@@ -19,6 +19,7 @@ SIGINT, then SIGTERM, then SIGKILL, each after ``transport.stop_grace_s``; the r
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -35,7 +36,14 @@ import zenoh
 
 from bench.transport import keys
 from bench.transport.node import LAUNCHER_PID_ENV, LivelinessWatcher, all_status, shutdown_bench
-from bench.transport.session import TransportParams, load_params, open_session, rendezvous_endpoint
+from bench.transport.session import (
+    ZIDS_ENV,
+    TransportParams,
+    load_params,
+    new_zid,
+    open_session,
+    rendezvous_endpoint,
+)
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +107,16 @@ class Launcher:
         self._session_args = {"connect": connect, "listen": listen, "config_file": config_file}
         self.session: zenoh.Session | None = None
         self.watcher: LivelinessWatcher | None = None
+        self.zids: dict[str, str] = {}
+
+    def assign_zids(self, names: Sequence[str]) -> dict[str, str]:
+        """Give each process ``names`` (and this launcher) a zenoh id, passed to every child in
+        ``$CMFM_ZIDS``: the router then lets only node ``n``'s session publish and serve under
+        ``cmfm/<bench>/<n>/``, and each node accepts its inputs only from their producer's session.
+        Call before starting anything."""
+        self.zids = {n: new_zid() for n in [keys.ROUTER_NODE, *names, "launcher"]}
+        self.env[ZIDS_ENV] = json.dumps(self.zids)
+        return self.zids
 
     # ------------------------------------------------------------------ start
     def open(self, timeout_s: float | None = None) -> None:
@@ -114,7 +132,7 @@ class Launcher:
         while True:
             try:
                 session = open_session(self.params, self.bench, mode="client", connect_timeout_ms=OPEN_ATTEMPT_MS,
-                                       **self._session_args)
+                                       zid=self.zids.get("launcher"), **self._session_args)
                 break
             except RuntimeError as exc:
                 router = [p for p in self.exited() if p.name == keys.ROUTER_NODE]
@@ -291,6 +309,7 @@ def launch(
     log_dir: str | Path | None = None,
     env: Mapping[str, str] | None = None,
     ready_timeout_s: float | None = None,
+    identities: bool = True,
 ) -> Launcher:
     """Start the router and the nodes of a bench and wait until all are alive.
 
@@ -313,6 +332,9 @@ def launch(
         See :class:`Launcher`.
     ready_timeout_s : float, optional
         Default ``transport.ready_timeout_s``.
+    identities : bool
+        Assign the processes zenoh ids (:meth:`Launcher.assign_zids`): only the bench's own sessions
+        publish and serve its keys. False for a test harness that injects blocks itself.
 
     Returns
     -------
@@ -326,6 +348,8 @@ def launch(
     """
     params = params or load_params(config_path)
     launcher = Launcher(bench, params, config_path=config_path, log_dir=log_dir, env=env)
+    if identities:
+        launcher.assign_zids(list(nodes))
     try:
         if start_router:
             launcher.start_router(router_listen)

@@ -49,7 +49,7 @@ from bench.transport.protocol import (
     json_default,
     parse_payload,
 )
-from bench.transport.session import TransportParams, open_session
+from bench.transport.session import TransportParams, bench_zids, open_session
 from bench.transport.streams import StreamPublisher, StreamSubscriber
 
 log = logging.getLogger(__name__)
@@ -185,7 +185,9 @@ class Node:
         self.name = keys.check_name(name, "node name")
         self.params = params
         self.mode = mode or params.node_mode
-        self._session_args = {"mode": self.mode, "connect": connect, "listen": listen, "config_file": config_file}
+        self.zids = bench_zids()  # the launcher's ids of the bench's processes: this one's, its producers'
+        self._session_args = {"mode": self.mode, "connect": connect, "listen": listen, "config_file": config_file,
+                              "zid": self.zids.get(self.name)}
         self.on_peer = on_peer
         self.status_fn = status_fn
         self.handle_signals = handle_signals
@@ -322,6 +324,7 @@ class Node:
         """A :class:`StreamSubscriber` on another node's stream ``cmfm/<bench>/<node>/<stream>``, closed
         with this node and reported in its status (capacity defaults to the config's)."""
         kwargs.setdefault("capacity", self.params.subscriber_capacity)
+        kwargs.setdefault("producer", self.zids.get(node))  # a block from another session: foreign_producer
         sub = StreamSubscriber(self.session, keys.stream(self.bench, node, stream), **kwargs)
         self._subscribers.append(sub)
         return sub

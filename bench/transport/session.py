@@ -17,8 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +28,54 @@ import zenoh
 from bench.transport import keys
 
 MODES = ("peer", "router", "client")
+
+ZIDS_ENV = "CMFM_ZIDS"
+"""Set by the launcher for its children: JSON ``{process name: zenoh id}`` of the bench's own processes."""
+
+
+def new_zid() -> str:
+    """A random zenoh id (32 lowercase hex digits, no leading zero: zenoh refuses those)."""
+    import secrets
+
+    return "%x" % (secrets.randbits(127) | (1 << 127))
+
+
+def bench_zids() -> dict[str, str]:
+    """The zenoh ids the launcher assigned to the bench's processes (:data:`ZIDS_ENV`; {} when not set)."""
+    raw = os.environ.get(ZIDS_ENV, "")
+    if not raw:
+        return {}
+    try:
+        zids = json.loads(raw)
+    except json.JSONDecodeError:
+        raise ValueError(f"${ZIDS_ENV} is not JSON: {raw[:80]!r}") from None
+    if not isinstance(zids, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in zids.items()):
+        raise ValueError(f"${ZIDS_ENV} must be a JSON object of names to zenoh ids, got {raw[:80]!r}")
+    return zids
+
+
+def identity_acl(bench: str, zids: Mapping[str, str]) -> dict:
+    """The router's access control of a launched bench on loopback: under ``cmfm/<bench>/``, only node
+    ``n``'s session (zenoh id ``zids[n]``) may put on ``cmfm/<bench>/<n>/*`` or declare queryables under
+    ``cmfm/<bench>/<n>/``; every other session's puts and queryables there are dropped by the router.
+    Subscribing and querying stay open to every local client (observers, ``bench down``)."""
+    root = keys.bench_root(bench)
+    nodes = {n: z for n, z in zids.items() if n != keys.ROUTER_NODE}
+    rules = [{"id": "foreign", "messages": ["put", "delete", "declare_queryable"], "flows": ["ingress"],
+              "permission": "deny", "key_exprs": [f"{root}/**"]}]
+    subjects = [{"id": "anyone", "link_protocols": list(ANY_LINK)}]
+    policies = [{"rules": ["foreign"], "subjects": ["anyone"]}]
+    for n, zid in sorted(nodes.items()):
+        rules.append({"id": f"own-{n}", "messages": ["put", "delete", "declare_queryable"], "flows": ["ingress"],
+                      "permission": "allow", "key_exprs": [f"{root}/{n}/*", f"{root}/{n}/**"]})
+        subjects.append({"id": f"node-{n}", "zids": [zid]})
+        policies.append({"rules": [f"own-{n}"], "subjects": [f"node-{n}"]})
+    return {"enabled": True, "default_permission": "allow", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+ANY_LINK = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
+"""Link protocols of the subject "anyone" of :func:`identity_acl` (every link zenoh knows)."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +204,7 @@ def session_config(
     listen: Sequence[str] | None = None,
     config_file: str | Path | None = None,
     connect_timeout_ms: int | None = None,
+    zid: str | None = None,
 ) -> zenoh.Config:
     """The zenoh configuration of one bench process.
 
@@ -177,7 +227,23 @@ def session_config(
         explicitly given ``connect``/``listen`` are applied on top of it.
     connect_timeout_ms : int, optional
         How long a client's open waits for the router (default ``params.connect_timeout_ms``).
+    zid : str, optional
+        The session's zenoh id (the launcher assigns one to each process of the bench, :data:`ZIDS_ENV`).
+        A router started with :data:`ZIDS_ENV` set enforces :func:`identity_acl`.
     """
+    conf = _session_config(params, bench, mode=mode, connect=connect, listen=listen, config_file=config_file,
+                           connect_timeout_ms=connect_timeout_ms)
+    if zid:
+        conf.insert_json5("id", json.dumps(zid))
+    zids = bench_zids()
+    if mode == "router" and zids:
+        conf.insert_json5("access_control", json.dumps(identity_acl(bench, zids)))
+    return conf
+
+
+def _session_config(params: TransportParams, bench: str, *, mode: str, connect: Sequence[str] | None,
+                    listen: Sequence[str] | None, config_file: str | Path | None,
+                    connect_timeout_ms: int | None) -> zenoh.Config:
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     rendezvous = rendezvous_endpoint(params, bench)
@@ -227,6 +293,7 @@ def open_session(
     listen: Sequence[str] | None = None,
     config_file: str | Path | None = None,
     connect_timeout_ms: int | None = None,
+    zid: str | None = None,
 ) -> zenoh.Session:
     """Open a zenoh session configured by :func:`session_config`; use it as ``with open_session(...) as s:``.
 
@@ -237,7 +304,7 @@ def open_session(
     """
     init_logging(params)
     conf = session_config(params, bench, mode=mode, connect=connect, listen=listen, config_file=config_file,
-                          connect_timeout_ms=connect_timeout_ms)
+                          connect_timeout_ms=connect_timeout_ms, zid=zid)
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:

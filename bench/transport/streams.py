@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from bench.transport.codec import Block, BlockError, Gap, StreamChecker, decode_block, encode_block
+from bench.transport import keys
+from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,9 @@ class BlockPublisher:
         Extra header keys sent with every block (``run_id``, ``tag``, ...).
     first_sample : int
         Index of the first sample of the first block (normally 0).
+    producer : str
+        Who makes the blocks (header ``producer``): the zenoh session id, or the in-process node's id.
+        Every block also names its stream (header ``stream``, :func:`bench.transport.keys.stream_label`).
     """
 
     def __init__(
@@ -66,8 +70,11 @@ class BlockPublisher:
         *,
         meta: Mapping[str, Any] | None = None,
         first_sample: int = 0,
+        producer: str = "",
     ):
         self.key = str(key)
+        self.stream = keys.stream_label(self.key)
+        self.producer = str(producer)
         self.channels = tuple(channels)
         self.units = tuple(units)
         self.fs_hz = float(fs_hz)
@@ -79,7 +86,8 @@ class BlockPublisher:
         self.samples = 0
         # Validate the stream's constants once, with a one-sample dummy block.
         encode_block(np.zeros((len(self.channels), 1)), seq=0, first_sample=self.next_sample, fs_hz=self.fs_hz,
-                     channels=self.channels, units=self.units, stream_id=self.stream_id, meta=self.meta)
+                     channels=self.channels, units=self.units, stream_id=self.stream_id, stream=self.stream,
+                     producer=self.producer, meta=self.meta)
         self._send: Callable[[bytes], None] | None = send
 
     def put(self, data: np.ndarray, *, meta: Mapping[str, Any] | None = None) -> int:
@@ -95,7 +103,8 @@ class BlockPublisher:
             raise ValueError(f"block for {self.key} must have shape ({len(self.channels)}, n), got {arr.shape}")
         extra = {**self.meta, **meta} if meta else self.meta
         payload = encode_block(arr, seq=self.seq, first_sample=self.next_sample, fs_hz=self.fs_hz,
-                               channels=self.channels, units=self.units, stream_id=self.stream_id, meta=extra)
+                               channels=self.channels, units=self.units, stream_id=self.stream_id,
+                               stream=self.stream, producer=self.producer, meta=extra)
         self._send(payload)
         seq = self.seq
         self.seq += 1
@@ -108,7 +117,7 @@ class BlockPublisher:
         """Counters for the node's status reply."""
         return {"blocks": self.blocks, "samples": self.samples, "next_seq": self.seq,
                 "next_sample": self.next_sample, "fs_hz": self.fs_hz, "channels": list(self.channels),
-                "units": list(self.units), "stream_id": self.stream_id}
+                "units": list(self.units), "stream_id": self.stream_id, "producer": self.producer}
 
     def close(self) -> None:
         """Stop sending (idempotent)."""
@@ -145,7 +154,8 @@ class StreamPublisher(BlockPublisher):
             reliability=zenoh.Reliability.RELIABLE,
         )
         try:
-            super().__init__(key, channels, units, fs_hz, pub.put, meta=meta, first_sample=first_sample)
+            super().__init__(key, channels, units, fs_hz, pub.put, meta=meta, first_sample=first_sample,
+                             producer=str(session.zid()))
         except BaseException:
             pub.undeclare()
             raise
@@ -192,6 +202,8 @@ class StreamCounters:
     """Publisher restarts seen (a new ``stream_id`` on a key)."""
     callback_errors: int = 0
     """Exceptions raised by the ``on_block`` callback (logged with traceback)."""
+    ignored: int = 0
+    """Valid blocks the ``accept`` predicate turned away (another run's): not order-checked, not delivered."""
 
     @property
     def rejected_total(self) -> int:
@@ -201,7 +213,7 @@ class StreamCounters:
         return {"received": self.received, "accepted": self.accepted, "samples": self.samples,
                 "rejected": dict(self.rejected), "rejected_total": self.rejected_total, "gaps": self.gaps,
                 "missing_blocks": self.missing_blocks, "missing_samples": self.missing_samples,
-                "restarts": self.restarts, "callback_errors": self.callback_errors}
+                "restarts": self.restarts, "callback_errors": self.callback_errors, "ignored": self.ignored}
 
 
 class _RateLimitedLog:
@@ -227,6 +239,13 @@ class BlockReceiver:
     subscriber, or the in-memory bus of an in-process run): one implementation of the reader's checks.
 
     Parameters are those of :class:`StreamSubscriber` (``key`` names the stream in messages).
+
+    Before the order check, every block must say what it is: its header ``stream`` must be the stream of
+    the key it arrived on (else ``wrong_key``), and, when the stream's producer is known (``producer``),
+    its header ``producer`` must name it (else ``foreign_producer``). Then ``accept(block)`` decides
+    whether the block is wanted at all (a node's current run): one it turns away is counted as
+    ``ignored`` and never touches the stream's order check, so a block of another run cannot make the
+    real next block look out of order.
     """
 
     def __init__(
@@ -238,8 +257,12 @@ class BlockReceiver:
         on_block: Callable[[Block], None] | None = None,
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
+        producer: str | Callable[[str], str | None] | None = None,
+        accept: Callable[[Block], bool] | None = None,
     ):
         self.key = str(key)
+        self.producer = producer
+        self.accept = accept
         self.expected_channels = expected_channels
         self.expected_fs = expected_fs
         self.on_block = on_block
@@ -257,6 +280,11 @@ class BlockReceiver:
         try:
             block = decode_block(payload, expected_channels=self.expected_channels,
                                  expected_fs=self.expected_fs, key=key)
+            self._check_identity(key, block)
+            if self.accept is not None and not self.accept(block):
+                with self._lock:
+                    self.counters.ignored += 1
+                return None
             checker = self._checkers.setdefault(key, StreamChecker(key))
             restarts = checker.restarts
             gap = checker.check(block)
@@ -283,6 +311,17 @@ class BlockReceiver:
             self._call(self.on_block, block)
         return block
 
+    def _check_identity(self, key: str, block: Block) -> None:
+        """BlockError ``wrong_key`` / ``foreign_producer`` unless the block is what its key says."""
+        want = keys.stream_label(key)
+        if block.stream != want:
+            raise BlockError(Fault.WRONG_KEY, f"block of stream {block.stream!r} (producer {block.producer!r}, "
+                                              f"seq {block.seq}) arrived on {key}, whose stream is {want!r}")
+        producer = self.producer(key) if callable(self.producer) else self.producer
+        if producer and block.producer != producer:
+            raise BlockError(Fault.FOREIGN_PRODUCER, f"block on {key} names producer {block.producer!r}, "
+                                                     f"the stream's producer is {producer!r}")
+
     def _call(self, fn: Callable[..., None], *args: Any) -> None:
         try:
             fn(*args)
@@ -296,7 +335,7 @@ class BlockReceiver:
         with self._lock:
             c = self.counters
             return StreamCounters(c.received, c.accepted, c.samples, dict(c.rejected), c.gaps, c.missing_blocks,
-                                  c.missing_samples, c.restarts, c.callback_errors)
+                                  c.missing_samples, c.restarts, c.callback_errors, c.ignored)
 
     def status(self) -> dict[str, Any]:
         """Counters for the node's status reply."""
@@ -326,6 +365,12 @@ class StreamSubscriber:
         Called for every gap (after it is counted and logged), before the block after the gap.
     capacity : int
         Size of the bounded FIFO between zenoh and the drain thread (and of the :meth:`recv` queue).
+    producer : str or callable(key) -> str or None, optional
+        The zenoh id of the session that produces the stream (or a function of the key giving it): a
+        block naming another producer is rejected (``foreign_producer``).
+    accept : callable(Block) -> bool, optional
+        Whether a valid block is wanted (e.g. belongs to the current run); one turned away is counted
+        (``ignored``) and does not touch the order check.
     """
 
     def __init__(
@@ -339,13 +384,16 @@ class StreamSubscriber:
         on_error: Callable[[str, BlockError], None] | None = None,
         on_gap: Callable[[Gap], None] | None = None,
         capacity: int = 64,
+        producer: str | Callable[[str], str | None] | None = None,
+        accept: Callable[[Block], bool] | None = None,
     ):
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity!r}")
         self.key = str(key)
         self.on_block = on_block
         self._rx = BlockReceiver(self.key, expected_channels=expected_channels, expected_fs=expected_fs,
-                                 on_block=on_block, on_error=on_error, on_gap=on_gap)
+                                 on_block=on_block, on_error=on_error, on_gap=on_gap, producer=producer,
+                                 accept=accept)
         self._queue: queue.Queue[Block] | None = queue.Queue(maxsize=capacity) if on_block is None else None
         self._closing = threading.Event()
         self._sub = session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(capacity))

@@ -103,7 +103,7 @@ def _fake_block(layout, fs, seq=0, n=10, n_ch=None, value=1.0):
     channels = list(layout.channels) + [f"x{k}" for k in range(n_ch - len(layout.channels))]
     return encode_block(np.full((n_ch, n), value), seq=seq, first_sample=seq * n, fs_hz=fs,
                         channels=channels[:n_ch], units=["1"] * n_ch, stream_id=f"fake-{layout.path}",
-                        meta={"run_id": "not-a-run"})
+                        stream=layout.path, meta={"run_id": "not-a-run"})
 
 
 def _malformed(layout, fs):
@@ -111,7 +111,7 @@ def _malformed(layout, fs):
     nan = bytearray(good)
     nan[-8:] = np.array([np.nan], "<f8").tobytes()
     return {
-        Fault.SCHEMA_VERSION: good[:4] + b"\x02\x00" + good[6:],
+        Fault.SCHEMA_VERSION: good[:4] + b"\x01\x00" + good[6:],
         Fault.TRUNCATED: good[:-3],
         Fault.CHANNEL_COUNT: _fake_block(layout, fs, seq=1, n_ch=len(layout.channels) + 1),
         Fault.SAMPLE_RATE: _fake_block(layout, 2 * fs, seq=1),

@@ -38,10 +38,11 @@ def test_byte_layout():
     buf = encode_block(data, seq=7, first_sample=14, fs_hz=FS, channels=CH, units=UNITS, stream_id="abc",
                        meta={"run_id": "r1", "tag": "t"})
     magic, version, hlen, header, payload = _split(buf)
-    assert magic == b"CMFB" == MAGIC and version == SCHEMA_VERSION == 1
+    assert magic == b"CMFB" == MAGIC and version == SCHEMA_VERSION == 2
     assert (10 + hlen) % 8 == 0  # payload aligned for zero-copy readers
     assert header == {"seq": 7, "first_sample": 14, "fs_hz": FS, "n_channels": 3, "n_samples": 2, "dtype": "<f8",
-                      "channels": list(CH), "units": list(UNITS), "stream_id": "abc", "run_id": "r1", "tag": "t"}
+                      "channels": list(CH), "units": list(UNITS), "stream_id": "abc", "stream": "", "producer": "",
+                      "run_id": "r1", "tag": "t"}
     # C order (n_channels, n_samples), little-endian float64: channel 0's samples first.
     assert payload == struct.pack("<6d", 0.0, 1.5, 3.0, 4.5, 6.0, 7.5)
 
@@ -78,7 +79,7 @@ def _nan_at(p, k, value):
 GOOD = _block(n=4)
 MALFORMED = {
     Fault.BAD_MAGIC: b"XXXX" + GOOD[4:],
-    Fault.SCHEMA_VERSION: _patched(GOOD, version=2),
+    Fault.SCHEMA_VERSION: _patched(GOOD, version=1),
     "truncated prefix": GOOD[:7],
     "truncated header": GOOD[:20],
     Fault.TRUNCATED: GOOD[:-8],

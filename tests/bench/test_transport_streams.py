@@ -77,7 +77,7 @@ def test_malformed_blocks_rejected_counted_and_subscriber_keeps_running(params, 
 
     def block(seq, first, n_ch=2, fs=FS):
         return encode_block(np.ones((n_ch, 10)), seq=seq, first_sample=first, fs_hz=fs, channels=["a", "b", "c"][:n_ch],
-                            units=["1"] * n_ch, stream_id="fake")
+                            units=["1"] * n_ch, stream_id="fake", stream=keys.stream_label(key))
 
     good0, good1, good2 = block(0, 0), block(1, 10), block(2, 20)
     nan = bytearray(good1)
