@@ -17,16 +17,36 @@ from collections.abc import Sequence
 
 from bench.transport import keys
 from bench.transport.node import Node
-from bench.transport.session import add_transport_arguments, load_params, rendezvous_endpoint
+from bench.transport.session import (
+    add_transport_arguments,
+    exposure_error,
+    load_params,
+    rendezvous_endpoint,
+    session_config,
+)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.transport.router", description=__doc__.split("\n")[0])
     add_transport_arguments(parser)
+    parser.add_argument("--insecure", action="store_true",
+                        help="listen on a non-loopback address without zenoh authentication (anyone who reaches "
+                             "the port can publish, subscribe and command)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     params = load_params(args.config)
     listen = args.listen or [rendezvous_endpoint(params, args.bench)]
+    try:
+        problem = exposure_error(session_config(params, args.bench, mode="router", connect=args.connect,
+                                                listen=listen, config_file=args.zenoh_config))
+    except ValueError as exc:
+        print(f"router: error: {exc}", file=sys.stderr)
+        return 2
+    if problem and not args.insecure:
+        print(f"router: error: {problem}", file=sys.stderr)
+        return 2
+    if problem:
+        logging.getLogger(__name__).warning("--insecure: %s", problem.split(": give")[0])
     try:
         with Node(args.bench, keys.ROUTER_NODE, params, mode="router", connect=args.connect, listen=listen,
                   config_file=args.zenoh_config) as node:

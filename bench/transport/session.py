@@ -74,6 +74,38 @@ def identity_acl(bench: str, zids: Mapping[str, str]) -> dict:
             "policies": policies}
 
 
+def _is_loopback(endpoint: str) -> bool:
+    """Whether a zenoh endpoint (``proto/host:port[#...]``) listens on loopback only."""
+    import ipaddress
+
+    addr = endpoint.split("/", 1)[-1].split("#", 1)[0]
+    host = addr.rsplit(":", 1)[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name: may resolve to anything
+
+
+def exposure_error(conf: zenoh.Config) -> str | None:
+    """Why a router with ``conf`` must not start: it listens on a non-loopback address without zenoh
+    authentication (user/password, or TLS with mutual authentication on every such endpoint). None if fine."""
+    listen = json.loads(conf.get_json("listen/endpoints")) or []
+    if isinstance(listen, dict):  # per-mode form {"router": [...], ...}
+        listen = listen.get("router", [])
+    exposed = [ep for ep in listen if not _is_loopback(ep)]
+    if not exposed:
+        return None
+    if json.loads(conf.get_json("transport/auth/usrpwd/dictionary_file")):
+        return None
+    mtls = json.loads(conf.get_json("transport/link/tls/enable_mtls")) is True
+    if mtls and all(ep.split("/", 1)[0] in ("tls", "quic") for ep in exposed):
+        return None
+    return (f"the router would listen on {', '.join(exposed)} (not loopback) without authentication: give a "
+            f"--zenoh-config with transport/auth/usrpwd or mutual TLS (docs/topics.md, Security), or --insecure")
+
+
 ANY_LINK = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
 """Link protocols of the subject "anyone" of :func:`identity_acl` (every link zenoh knows)."""
 

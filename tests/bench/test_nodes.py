@@ -55,7 +55,9 @@ def children() -> set[int]:
 def bench_a():
     cfg = short_cfg()
     setup = lab_setup(cfg)
-    with NodeExecutor(cfg, f"ta{uuid.uuid4().hex[:6]}") as ex:
+    # identities=False: the malformed-input test injects blocks itself (a default bench drops them at
+    # the router, tests/bench/test_transport_identity.py)
+    with NodeExecutor(cfg, f"ta{uuid.uuid4().hex[:6]}", identities=False) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
 
 
@@ -116,7 +118,6 @@ def _malformed(layout, fs):
         Fault.CHANNEL_COUNT: _fake_block(layout, fs, seq=1, n_ch=len(layout.channels) + 1),
         Fault.SAMPLE_RATE: _fake_block(layout, 2 * fs, seq=1),
         Fault.NON_FINITE: bytes(nan),
-        Fault.NON_MONOTONIC: _fake_block(layout, fs, seq=0),  # seq 0 again after the good seq 0
         Fault.BAD_MAGIC: b"JUNK" + good[4:],
     }
 
@@ -135,22 +136,24 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
             while not pub.matching_status.matching and time.monotonic() < deadline:
                 time.sleep(0.01)
             bad = _malformed(layout, fs)
-            for payload in [_fake_block(layout, fs, seq=0), *bad.values()]:
+            # The good block belongs to no run: it and its repeat (seq 0 again) are ignored before the
+            # order check, so a block of another run never advances the stream's tracker.
+            for payload in [_fake_block(layout, fs, seq=0), *bad.values(), _fake_block(layout, fs, seq=0)]:
                 pub.put(payload)
             pub.undeclare()
             deadline = time.monotonic() + 5
             old = before[node]["subscribers"].get(key, {"received": 0, "rejected": {}})
             while True:
                 sub = get_status(ex.session, ex.bench, node)["subscribers"][key]
-                if sub["received"] - old["received"] == 1 + len(bad) or time.monotonic() > deadline:
+                if sub["received"] - old["received"] == 2 + len(bad) or time.monotonic() > deadline:
                     break
                 time.sleep(0.05)
             new_rejects = {f: sub["rejected"].get(f, 0) - old["rejected"].get(f, 0) for f in sub["rejected"]}
             assert {f: c for f, c in new_rejects.items() if c} == dict.fromkeys(bad, 1), (key, sub)
     after = {n: get_status(ex.session, ex.bench, n) for n in ("meter", "estimator")}
-    # The good blocks belong to no run: ignored, never processed (1 on the meter's input, 4 on the estimator's).
-    assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 1
-    assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 4
+    # The good blocks belong to no run: ignored, never processed (2 on the meter's input, 2 x 4 on the estimator's).
+    assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 2
+    assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 8
     assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench)
     result = ex(setup, runs["table2_1"])  # still working
     assert_same_result(result, run_in_process(setup, runs["table2_1"]))

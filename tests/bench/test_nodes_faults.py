@@ -35,7 +35,8 @@ DETECT_S = 2.0  # a lost node must end the run within this [s]
 def rt_bench():
     cfg = short_cfg()
     setup = lab_setup(cfg)
-    with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True) as ex:
+    # identities=False: the gap test injects the platform stream itself
+    with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True, identities=False) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
 
 

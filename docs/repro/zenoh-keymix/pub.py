@@ -1,4 +1,9 @@
-import json, os, sys, time, zenoh
+# ruff: noqa: E401, E701, E702  (a minimal upstream reproduction, kept terse)
+import json
+import os
+import sys
+import time
+import zenoh
 c = zenoh.Config()
 c.insert_json5("mode", '"client"')
 c.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
@@ -16,7 +21,7 @@ with zenoh.open(c) as z:
     n = 0
     t_end = time.time() + float(sys.argv[2])
     while time.time() < t_end:
-        for k, p in zip(keys, pubs):
+        for k, p in zip(keys, pubs, strict=False):
             payload = k.encode() + b"|" + str(n).encode() + b"|" + pad
             if p is None:
                 z.put(k, payload, congestion_control=block)

@@ -1,4 +1,8 @@
-import json, sys, time, zenoh
+# ruff: noqa: E401, E701, E702  (a minimal upstream reproduction, kept terse)
+import json
+import sys
+import time
+import zenoh
 c = zenoh.Config()
 c.insert_json5("mode", '"router"')
 c.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))

@@ -1,4 +1,9 @@
-import json, sys, time, threading, zenoh
+# ruff: noqa: E401, E701, E702  (a minimal upstream reproduction, kept terse)
+import json
+import sys
+import time
+import threading
+import zenoh
 c = zenoh.Config()
 c.insert_json5("mode", '"client"')
 c.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
