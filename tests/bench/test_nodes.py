@@ -100,12 +100,12 @@ def test_run_through_nodes_equals_in_process(bench_a, name):
         assert result.estimate.n_delta_phi == 0  # drive off: no Delta-phi, as in process
 
 
-def _fake_block(layout, fs, seq=0, n=10, n_ch=None, value=1.0):
+def _fake_block(layout, fs, seq=0, n=10, n_ch=None, value=1.0, stream=None):
     n_ch = len(layout.channels) if n_ch is None else n_ch
     channels = list(layout.channels) + [f"x{k}" for k in range(n_ch - len(layout.channels))]
     return encode_block(np.full((n_ch, n), value), seq=seq, first_sample=seq * n, fs_hz=fs,
                         channels=channels[:n_ch], units=["1"] * n_ch, stream_id=f"fake-{layout.path}",
-                        stream=layout.path, meta={"run_id": "not-a-run"})
+                        stream=stream or layout.path, meta={"run_id": "not-a-run"})
 
 
 def _malformed(layout, fs):
@@ -119,6 +119,7 @@ def _malformed(layout, fs):
         Fault.SAMPLE_RATE: _fake_block(layout, 2 * fs, seq=1),
         Fault.NON_FINITE: bytes(nan),
         Fault.BAD_MAGIC: b"JUNK" + good[4:],
+        Fault.WRONG_KEY: _fake_block(layout, fs, seq=1, stream="other/stream"),  # the key-mix
     }
 
 
