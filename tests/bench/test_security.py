@@ -2,8 +2,8 @@
 
 Namespace ``A`` holds the router (``tls/10.77.<n>.1``), namespace ``B`` the three nodes and the operator,
 each with a certificate of the test's CA: the nodes' common name is ``node``, the operator's
-``operator``, an observer's ``observer``. The router's access control (``docs/repro`` has none of this:
-``docs/security/*.json5`` are the role files) lets nodes publish and serve, the operator query, the
+``operator``, an observer's ``observer``. The router's access control (role files from
+``bench.transport.security.role_config``) lets nodes publish and serve, the operator query, the
 observer only subscribe. Shows: a short run works; a client without a certificate is refused; an
 observer that publishes or commands is refused. Also: a router on a non-loopback address without
 authentication refuses to start unless ``--insecure``. Skips unless root with ``ip`` and ``openssl``.
@@ -43,7 +43,7 @@ def test_router_with_insecure_starts_and_says_so(tmp_path):
     p = subprocess.Popen(_router_argv("--listen", f"tcp/0.0.0.0:{port}", "--insecure"), stderr=subprocess.PIPE,
                          text=True)
     try:
-        line = ""
+        line, warned = "", False
         deadline = time.monotonic() + 30
         while "listening" not in line and time.monotonic() < deadline and p.poll() is None:
             line = p.stderr.readline()
