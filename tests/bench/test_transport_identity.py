@@ -143,30 +143,37 @@ def default_bench():
 class Forger:
     """An outside zenoh client that copies every real platform/casing block and re-publishes it with the
     next seq (same stream_id, run_id, producer; samples 3e-2), once with the run's run_id and once with
-    another one."""
+    another one. Its own thread does the puts (never a zenoh callback), so it closes cleanly."""
 
     def __init__(self, ex):
         self.key = keys.stream(ex.bench, "platform", "casing")
         self.sent = 0
         self.session = open_session(ex.params, ex.bench)
-        self.sub = self.session.declare_subscriber(self.key, self._on)
-        self.lock = threading.Lock()
+        self.sub = self.session.declare_subscriber(self.key, zenoh.handlers.FifoChannel(64))
+        self.thread = threading.Thread(target=self._run, args=(self.sub.handler,), daemon=True)
+        self.thread.start()
 
-    def _on(self, sample):
-        b = decode_block(sample.payload.to_bytes())
-        if b.producer == "forger":
-            return
-        for run_id in (b.meta.get("run_id"), "not-the-run"):
-            forged = encode_block(np.full_like(b.data, 3e-2), seq=b.seq + 1, first_sample=b.end_sample,
-                                  fs_hz=b.fs_hz, channels=b.channels, units=b.units, stream_id=b.stream_id,
-                                  stream=b.stream, producer=b.producer, meta={**b.meta, "run_id": run_id})
-            self.session.put(self.key, forged)
-            with self.lock:
+    def _run(self, handler):
+        while True:
+            try:
+                sample = handler.recv()
+            except zenoh.ZError:  # undeclared
+                return
+            b = decode_block(sample.payload.to_bytes())
+            for run_id in (b.meta.get("run_id"), "not-the-run"):
+                forged = encode_block(np.full_like(b.data, 3e-2), seq=b.seq + 1, first_sample=b.end_sample,
+                                      fs_hz=b.fs_hz, channels=b.channels, units=b.units, stream_id=b.stream_id,
+                                      stream=b.stream, producer=b.producer, meta={**b.meta, "run_id": run_id})
+                self.session.put(self.key, forged)
                 self.sent += 1
 
     def close(self):
         self.sub.undeclare()
-        self.session.close()
+        self.thread.join(5)
+        try:
+            self.session.close()
+        except zenoh.ZError:  # observed under load: "close operation timed out"; nothing is left running
+            pass
 
 
 def test_forged_and_wrong_run_id_blocks_do_not_reach_a_default_bench(default_bench):
