@@ -19,6 +19,7 @@ SIGINT, then SIGTERM, then SIGKILL, each after ``transport.stop_grace_s``; the r
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -35,7 +36,7 @@ import zenoh
 
 from bench.transport import keys
 from bench.transport.node import DATA_ENDPOINT_ENV, LAUNCHER_PID_ENV, LivelinessWatcher, all_status, shutdown_bench
-from bench.transport.session import TransportParams, open_session, rendezvous_endpoint
+from bench.transport.session import ZIDS_ENV, TransportParams, new_zid, open_session, rendezvous_endpoint
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +127,16 @@ class Launcher:
         self.session: zenoh.Session | None = None
         self.watcher: LivelinessWatcher | None = None
         self.data_endpoint: str | None = self.env.get(DATA_ENDPOINT_ENV) or None
+        self.zids: dict[str, str] = {}
+
+    def assign_zids(self, names: Sequence[str]) -> dict[str, str]:
+        """Give each process ``names`` (and this launcher) a zenoh id, passed to every child in
+        ``$CMFM_ZIDS``: the router then lets only node ``n``'s session publish and serve under
+        ``cmfm/<bench>/<n>/``, and each node accepts its inputs only from their producer's session.
+        Call before starting anything."""
+        self.zids = {n: new_zid() for n in [keys.ROUTER_NODE, *names, "launcher"]}
+        self.env[ZIDS_ENV] = json.dumps(self.zids)
+        return self.zids
 
     # ------------------------------------------------------------------ start
     def open(self, timeout_s: float | None = None) -> None:
@@ -141,7 +152,7 @@ class Launcher:
         while True:
             try:
                 session = open_session(self.params, self.bench, mode="client", connect_timeout_ms=self.params.open_attempt_ms,
-                                       **self._session_args)
+                                       zid=self.zids.get("launcher"), **self._session_args)
                 break
             except RuntimeError as exc:
                 router = [p for p in self.exited() if p.name == keys.ROUTER_NODE]
@@ -354,6 +365,7 @@ def launch(
     log_dir: str | Path | None = None,
     env: Mapping[str, str] | None = None,
     ready_timeout_s: float | None = None,
+    identities: bool = True,
 ) -> Launcher:
     """Start the router and the nodes of a bench and wait until all are alive.
 
@@ -374,6 +386,9 @@ def launch(
         See :class:`Launcher`.
     ready_timeout_s : float, optional
         Default ``transport.ready_timeout_s``.
+    identities : bool
+        Assign the processes zenoh ids (:meth:`Launcher.assign_zids`): only the bench's own sessions
+        publish and serve its keys. False for a test harness that injects blocks itself.
 
     Returns
     -------
@@ -387,6 +402,8 @@ def launch(
     """
     params = params or TransportParams()
     launcher = Launcher(bench, params, log_dir=log_dir, env=env)
+    if identities:
+        launcher.assign_zids(list(nodes))
     try:
         if start_router:
             launcher.start_router(router_listen)

@@ -52,7 +52,7 @@ from bench.transport.protocol import (
     json_default,
     parse_payload,
 )
-from bench.transport.session import TransportParams, open_session
+from bench.transport.session import TransportParams, bench_zids, open_session
 from bench.transport.streams import StreamPublisher, StreamSubscriber
 
 log = logging.getLogger(__name__)
@@ -188,7 +188,9 @@ class Node:
         self.name = keys.check_name(name, "node name")
         self.params = params
         self.mode = mode or params.node_mode
-        self._session_args = {"mode": self.mode, "connect": connect, "listen": listen, "config_file": config_file}
+        self.zids = bench_zids()  # the launcher's ids of the bench's processes: this one's, its producers'
+        self._session_args = {"mode": self.mode, "connect": connect, "listen": listen, "config_file": config_file,
+                              "zid": self.zids.get(self.name)}
         self.on_peer = on_peer
         self.status_fn = status_fn
         self.handle_signals = handle_signals
@@ -250,11 +252,15 @@ class Node:
             if self.data_endpoint:
                 # The data path: a session of its own on the bench's private data router (as a router
                 # process: that router itself). Closed after the streams, before the public session.
+                # The same zenoh id as the public session: the data router's access control (identity_acl)
+                # and the consumers' producer check know each process by it.
+                zid = self.zids.get(self.name)
                 if self.mode == "router":
                     data = open_session(self.params, self.bench, mode="router", connect=[],
-                                        listen=[self.data_endpoint])
+                                        listen=[self.data_endpoint], zid=zid)
                 else:
-                    data = open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint])
+                    data = open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint],
+                                        zid=zid)
                 self._data = stack.enter_context(data)
             stack.callback(self._close_streams)
             status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status,
@@ -384,6 +390,7 @@ class Node:
         """A :class:`StreamSubscriber` on another node's stream ``cmfm/<bench>/<node>/<stream>``, closed
         with this node and reported in its status (capacity defaults to the config's)."""
         kwargs.setdefault("params", self.params)
+        kwargs.setdefault("producer", self.zids.get(node))  # a block from another session: foreign_producer
         sub = StreamSubscriber(self.data_session, keys.stream(self.bench, node, stream), **kwargs)
         self._subscribers.append(sub)
         return sub

@@ -65,7 +65,9 @@ def children() -> set[int]:
 def bench_a():
     cfg = short_cfg()
     setup = lab_setup(cfg)
-    with NodeExecutor(cfg, f"ta{uuid.uuid4().hex[:6]}") as ex:
+    # identities=False: the malformed-input test injects blocks itself (a default bench drops them at
+    # the router, tests/bench/test_transport_identity.py)
+    with NodeExecutor(cfg, f"ta{uuid.uuid4().hex[:6]}", identities=False) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
 
 
@@ -108,12 +110,12 @@ def test_run_through_nodes_equals_in_process(bench_a, name):
         assert result.estimate.n_delta_phi == 0  # drive off: no Delta-phi, as in process
 
 
-def _fake_block(layout, fs, seq=0, n=10, n_ch=None, value=1.0):
+def _fake_block(layout, fs, seq=0, n=10, n_ch=None, value=1.0, stream=None):
     n_ch = len(layout.channels) if n_ch is None else n_ch
     channels = list(layout.channels) + [f"x{k}" for k in range(n_ch - len(layout.channels))]
     return encode_block(np.full((n_ch, n), value), seq=seq, first_sample=seq * n, fs_hz=fs,
                         channels=channels[:n_ch], units=["1"] * n_ch, stream_id=f"fake-{layout.path}",
-                        meta={"run_id": "not-a-run"})
+                        stream=stream or layout.path, meta={"run_id": "not-a-run"})
 
 
 def _malformed(layout, fs):
@@ -121,13 +123,13 @@ def _malformed(layout, fs):
     nan = bytearray(good)
     nan[-8:] = np.array([np.nan], "<f8").tobytes()
     return {
-        Fault.SCHEMA_VERSION: good[:4] + b"\x02\x00" + good[6:],
+        Fault.SCHEMA_VERSION: good[:4] + b"\x01\x00" + good[6:],
         Fault.TRUNCATED: good[:-3],
         Fault.CHANNEL_COUNT: _fake_block(layout, fs, seq=1, n_ch=len(layout.channels) + 1),
         Fault.SAMPLE_RATE: _fake_block(layout, 2 * fs, seq=1),
         Fault.NON_FINITE: bytes(nan),
-        Fault.NON_MONOTONIC: _fake_block(layout, fs, seq=0),  # seq 0 again after the good seq 0
         Fault.BAD_MAGIC: b"JUNK" + good[4:],
+        Fault.WRONG_KEY: _fake_block(layout, fs, seq=1, stream="other/stream"),  # the key-mix
     }
 
 
@@ -146,14 +148,16 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
                 assert time.monotonic() < deadline, f"node {node} never subscribed to {key}"
                 time.sleep(0.01)
             bad = _malformed(layout, fs)
-            for payload in [_fake_block(layout, fs, seq=0), *bad.values()]:
+            # The good block belongs to no run: it and its repeat (seq 0 again) are ignored before the
+            # order check, so a block of another run never advances the stream's tracker.
+            for payload in [_fake_block(layout, fs, seq=0), *bad.values(), _fake_block(layout, fs, seq=0)]:
                 pub.put(payload)
             pub.undeclare()
             deadline = time.monotonic() + HANG_S
             old = before[node]["subscribers"].get(key, {"received": 0, "rejected": {}})
             while True:
                 sub = get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"][key]
-                if sub["received"] - old["received"] == 1 + len(bad):
+                if sub["received"] - old["received"] == 2 + len(bad):
                     break
                 assert time.monotonic() < deadline, (f"node {node} received {sub['received'] - old['received']} "
                                                      f"of the {1 + len(bad)} payloads on {key}")
@@ -161,9 +165,9 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
             new_rejects = {f: sub["rejected"].get(f, 0) - old["rejected"].get(f, 0) for f in sub["rejected"]}
             assert {f: c for f, c in new_rejects.items() if c} == dict.fromkeys(bad, 1), (key, sub)
     after = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
-    # The good blocks belong to no run: ignored, never processed (1 on the meter's input, 4 on the estimator's).
-    assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 1
-    assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 4
+    # The good blocks belong to no run: ignored, never processed (2 on the meter's input, 2 x 4 on the estimator's).
+    assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 2
+    assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 8
     assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
     result = ex(setup, runs["table2_1"])  # still working
     assert_same_result(result, run_in_process(setup, runs["table2_1"]))

@@ -38,7 +38,8 @@ LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s
 def rt_bench():
     cfg = short_cfg()
     setup = lab_setup(cfg)
-    with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True) as ex:
+    # identities=False: the gap test injects the platform stream itself
+    with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True, identities=False) as ex:
         yield ex, setup, {r.name: r for r in campaign_runs(setup)}
 
 
