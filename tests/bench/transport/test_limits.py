@@ -18,7 +18,7 @@ from bench.transport.streams import BlockReceiver
 
 def _payload(n_channels: int, n_samples: int) -> bytes:
     return encode_block(np.zeros((n_channels, n_samples)), seq=0, first_sample=0, fs_hz=100.0,
-                        channels=[f"c{k}" for k in range(n_channels)], units=["m"] * n_channels)
+                        channels=[f"c{k}" for k in range(n_channels)], units=["m"] * n_channels, stream="n/s")
 
 
 def test_a_block_over_the_size_limit_is_rejected_as_too_large():

@@ -26,7 +26,7 @@ from bench.transport.node import get_status
 from bench.transport.session import identity_acl, new_zid, open_session
 from bench.transport.streams import BlockPublisher, BlockReceiver
 from bench.transport.testing import free_port
-from tests.bench.test_nodes import assert_same_result
+from tests.bench.nodes.test_nodes import assert_same_result
 
 CASING = GRAPH.stream("platform/casing")
 FS = 24000.0
