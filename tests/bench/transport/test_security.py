@@ -130,7 +130,7 @@ def test_a_two_namespace_run_with_tls_and_acl(two_namespaces, tmp_path):
 
     try:
         start(ns_a, [PY, "-m", "bench.transport.router", "--bench", bench, "--zenoh-config", str(files["router"]),
-                     "--listen", ep, "--config", str(cfg)])
+                     "--listen", ep])
         for name in ("estimator", "meter", "platform"):
             start(ns_b, [PY, "-m", "bench.nodes", name, "--bench", bench, "--zenoh-config", str(files["node"]),
                          "--config", str(cfg)])
@@ -144,7 +144,11 @@ def test_a_two_namespace_run_with_tls_and_acl(two_namespaces, tmp_path):
         r = subprocess.run(["ip", "netns", "exec", ns_b, PY, "-c", script], env=env, capture_output=True, text=True,
                            timeout=240)
         lines = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-        assert lines, r.stdout[-3000:] + r.stderr[-3000:]
+        if not lines:
+            for p in procs:
+                p.terminate()
+            outs = [p.communicate(timeout=20)[0][-1500:] for p in procs]
+            raise AssertionError(r.stdout[-3000:] + r.stderr[-3000:] + "\n--- processes:\n" + "\n---\n".join(outs))
         res = json.loads(lines[-1][7:])
     finally:
         for p in procs:
