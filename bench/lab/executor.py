@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from dataclasses import replace
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol
 
@@ -34,7 +35,8 @@ from bench.nodes.graph import GRAPH, StreamRates
 from bench.nodes.memory_bus import MemoryHub
 from bench.nodes.meter_node import MeterNode
 from bench.nodes.platform_node import PlatformNode
-from bench.runs.setup import LabSetup, RunResult, RunSpec, StageTimes
+from bench.nodes.frf_codec import decode_frf
+from bench.runs.setup import Excitation, LabSetup, RunResult, RunSpec, StageTimes, run_setup
 from bench.transport.params import TransportParams
 from bench.transport.protocol import CommandError, RunState
 
@@ -71,8 +73,9 @@ class BenchClient(Protocol):
         """Let the source stream the armed run (returns at once where it streams by itself)."""
         ...
 
-    def result_bytes(self, run_id: str) -> bytes:
-        """The ``estimator/result`` block of the run (RuntimeError/CommandError naming why not)."""
+    def result_bytes(self, run_id: str, part: str = "spectrum") -> bytes:
+        """The ``estimator/result`` block of the run (``part`` "frf": the broadband run's periodic FRF;
+        RuntimeError/CommandError naming why not)."""
         ...
 
     def abort_all(self, run_id: str, reason: str) -> None:
@@ -83,6 +86,7 @@ class BenchClient(Protocol):
 def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: Progress | None = None,
                 *, start_timeout_s: float = 30.0) -> RunResult:
     """Run ``spec`` on the bench behind ``client`` (module docstring); RunIncomplete if it fails."""
+    setup = run_setup(setup, spec)  # the broadband run has its schedule's length
     n_total = int(round(setup.duration_s * setup.fs_hz))
     run_id = f"{spec.name}-{uuid.uuid4().hex[:8]}"
     payload = setup_payload(run_id, setup, spec)
@@ -103,6 +107,14 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
             raise RunIncomplete(f"run incomplete: no result from node estimator: {exc}") from None
         if result_id != run_id:
             raise RunIncomplete(f"run incomplete: node estimator sent the result of run {result_id!r}")
+        if spec.excitation is Excitation.PERIODIC:
+            try:
+                frf_id, frf, _, _ = decode_frf(client.result_bytes(run_id, "frf"))
+            except (RuntimeError, ValueError, CommandError) as exc:
+                raise RunIncomplete(f"run incomplete: no FRF from node estimator: {exc}") from None
+            if frf_id != run_id:
+                raise RunIncomplete(f"run incomplete: node estimator sent the FRF of run {frf_id!r}")
+            result = replace(result, frf=frf)
     except BaseException as exc:
         client.abort_all(run_id, f"run aborted by the client: {exc}")
         raise
@@ -250,8 +262,8 @@ class InProcessExecutor:
         finally:
             source.on_progress = None
 
-    def result_bytes(self, run_id: str) -> bytes:
-        return self.hub.query("estimator", RESULT_STREAM, {"run_id": run_id})
+    def result_bytes(self, run_id: str, part: str = "spectrum") -> bytes:
+        return self.hub.query("estimator", RESULT_STREAM, {"run_id": run_id, **({"part": part} if part != "spectrum" else {})})
 
     def abort_all(self, run_id: str, reason: str) -> None:
         for name in NODE_NAMES:

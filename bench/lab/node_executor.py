@@ -240,9 +240,10 @@ class NodeExecutor:
     def drive(self, progress: Progress | None) -> None:
         """The platform node streams by itself once started."""
 
-    def result_bytes(self, run_id: str) -> bytes:
+    def result_bytes(self, run_id: str, part: str = "spectrum") -> bytes:
         key = keys.stream(self.bench, "estimator", RESULT_STREAM)
-        replies = list(self.session.get(key, payload=json.dumps({"run_id": run_id}), timeout=self.params.result_timeout_s))
+        query = {"run_id": run_id, **({"part": part} if part != "spectrum" else {})}
+        replies = list(self.session.get(key, payload=json.dumps(query), timeout=self.params.result_timeout_s))
         if not replies:
             raise RuntimeError(f"no reply on {key} within {self.params.result_timeout_s} s")
         r = replies[0]

@@ -14,7 +14,9 @@ cross-spectral matrix on ``estimator/psd`` (a block whose sample axis is frequen
 ``b * df_hz``, header ``df_hz``, ``averages``; ``first_sample`` counts columns over the stream so the
 order checks hold). At the end of the run it reports ``done`` and serves the
 :class:`~bench.runs.stages.EstimatorResult`: the whole of it as one block on the queryable
-``estimator/result`` (:func:`encode_result`), its scalars as JSON on ``cmd/result``.
+``estimator/result`` (:func:`encode_result`), its scalars as JSON on ``cmd/result``; in the broadband
+run the periodic FRF as a second block on the same queryable with ``"part": "frf"``
+(:mod:`bench.nodes.frf_codec`).
 
 Nothing is mixed up silently: a gap, a block that does not fit the run, differing block boundaries
 between streams or more samples than the run has end the run with an error naming the stream.
@@ -32,10 +34,14 @@ from scipy import fft
 
 from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
 from bench.nodes.graph import GRAPH, Rate, Stream, StreamRates
+from bench.nodes.frf_codec import encode_frf
+from bench.runs.broadband import FRF_OUTPUTS, periodic_frf_estimator
+from bench.runs.setup import Excitation
 from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
 from bench.transport.codec import Block, Gap, decode_block, encode_block
 from bench.transport.protocol import RunState
 from estimator.welch import CrossSpectrum, WelchParams
+from meter.modal import CASING_AXES
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +66,11 @@ class EstimatorRun:
 
     def __init__(self, psd_pub, req: RunRequest, rates: StreamRates):
         setup = req.setup
-        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples)
+        periodic = None
+        if req.spec.excitation is Excitation.PERIODIC:
+            # The test plan (period, lines, realisation boundaries) from the run's own config.
+            periodic = periodic_frf_estimator(setup.experiments.broadband, setup.fs_hz)
+        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples, periodic)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation
@@ -181,7 +191,8 @@ class EstimatorNode(RunNode):
                 lay.node, lay.name, expected_channels=list(lay.channels), expected_fs=rates.of(lay),
                 on_block=lambda block, lay=lay: self._on_block(lay, block), on_gap=self._on_gap)
         node.add_command("result", self._cmd_result)
-        node.add_queryable(RESULT_STREAM, lambda payload: self._result_bytes(payload.get("run_id")))
+        node.add_queryable(RESULT_STREAM, lambda payload: self._result_bytes(payload.get("run_id"),
+                                                                             payload.get("part")))
 
     def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
         if self._objects is not None:
@@ -248,9 +259,15 @@ class EstimatorNode(RunNode):
                 "n_bins": int(cs.f_hz.size), **{k: getattr(res, k) for k in RESULT_SCALARS},
                 "matrix": f"get cmfm/{self.node.bench}/{self.name}/{RESULT_STREAM}"}
 
-    def _result_bytes(self, run_id: str | None) -> bytes:
+    def _result_bytes(self, run_id: str | None, part: str | None = None) -> bytes:
         got_id, res = self._result(run_id)
-        return encode_result(res, got_id)
+        if part is None or part == "spectrum":
+            return encode_result(res, got_id)
+        if part != "frf":
+            raise ValueError(f"unknown result part {part!r} (spectrum, frf)")
+        if res.frf is None:
+            raise ValueError(f"run {got_id} has no periodic FRF (only the broadband run has)")
+        return encode_frf(res.frf, got_id, CASING_AXES, FRF_OUTPUTS)
 
 
 # ----------------------------------------------------------------------------------- result on the wire

@@ -63,21 +63,68 @@ class SingleDirectionParams:
 class BroadbandParams:
     """Section 4.2.2: "a frequency dependent force in all six directions" (Fig. 9, Table 1).
 
-    A multi-sine ([excitation.multisine], random phases drawn anew every period so the six directions are
-    uncorrelated), pre-shaped through the inverse platform response so the casing sees a flat spectrum.
+    An orthogonal random-phase periodic multi-sine in force space (Pintelon and Schoukens): the six
+    force/moment commands carry lines at every bin k / period_s in [f_min_hz, f_max_hz], at the levels
+    ``force_rms`` (no inverse platform model). The run is ``n_realisations`` realisations back to back,
+    each ``transient_periods + periods_per_realisation`` periods, with new phases at every realisation
+    boundary (groups of six orthogonal realisations). Its length is therefore fixed by this schedule,
+    ``n_realisations * (transient_periods + periods_per_realisation) * period_s`` (216 s by default),
+    and does not follow ``[experiments] duration_s`` or ``--duration``.
     """
 
-    casing_rms: tuple[float, ...] = param(
-        (0.5, 0.5, 0.5, 2.5, 2.5, 2.5), "m/s^2 x3, rad/s^2 x3",
-        "RMS of the casing acceleration per direction. Ten times Table 2's experiment 4 (Fig. 10): the "
-        "weakly coupled modes 6 and 7 (F_dis(7, alpha_Rz) = -2e-5) need it to rise above the optical "
-        "sensors' noise in y_act.",
+    force_rms: tuple[float, ...] = param(
+        (6.0, 6.0, 6.0, 0.8, 0.8, 0.8), "N x3, N m x3",
+        "RMS of the force/moment command per Cartesian direction. Above the suspension modes (~22 Hz) the "
+        "casing acceleration per force is about flat (the platform's mass line), so these give about "
+        "0.5 m/s^2 and 2.5 rad/s^2 at the casing, ten times Table 2's experiment 4: the weakly coupled modes "
+        "6 and 7 need it to rise above the optical sensors' noise in y_act.",
     )
+    period_s: float = param(
+        2.0, "s", "Period T of the multi-sine (line spacing 1 / T); period_s * fs_hz must be an integer."
+    )
+    f_min_hz: float = param(25.0, "Hz", "Lowest excited line (every bin from here to f_max_hz is excited).")
+    f_max_hz: float = param(640.0, "Hz", "Highest excited line.")
+    n_realisations: int = param(
+        12, "-", "Phase realisations R (two groups of six orthogonal ones; at least 7 for the nonlinear "
+        "distortion estimate from the realisation scatter)."
+    )
+    transient_periods: int = param(
+        5, "-", "Periods discarded after every realisation change (the tube's slowest modes ring for "
+        "1 / (zeta omega) ~4 s at zeta = 0.001)."
+    )
+    periods_per_realisation: int = param(
+        4, "-", "Periods used per realisation P (the period-to-period scatter gives the noise level)."
+    )
+    analysis_band_hz: tuple[float, ...] = param(
+        (30.0, 620.0), "Hz", "Band of the modal estimator (pLSCF), inside the excited lines."
+    )
+    seed: int = param(1, "-", "Seed of the realisations' random phases.")
     drive_on: bool = param(False, "", "Whether the meter's drive runs.")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "casing_rms", _levels("casing_rms", self.casing_rms, 6))
+        object.__setattr__(self, "force_rms", _levels("force_rms", self.force_rms, 6))
+        for name in ("period_s", "f_min_hz", "f_max_hz"):
+            _levels(name, [getattr(self, name)])
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.f_max_hz <= self.f_min_hz:
+            raise ValueError(f"f_max_hz ({self.f_max_hz}) must exceed f_min_hz ({self.f_min_hz})")
+        for name, low in (("n_realisations", 6), ("transient_periods", 0), ("periods_per_realisation", 2),
+                          ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        band = _levels("analysis_band_hz", self.analysis_band_hz, 2)
+        if not (self.f_min_hz <= band[0] < band[1] <= self.f_max_hz):
+            raise ValueError(f"analysis_band_hz {band} must be an increasing pair within "
+                             f"[f_min_hz, f_max_hz] = [{self.f_min_hz}, {self.f_max_hz}]")
+        object.__setattr__(self, "analysis_band_hz", band)
         _bool("drive_on", self.drive_on)
+
+    @property
+    def length_s(self) -> float:
+        """Length of the broadband run [s]: R (transient + P) T."""
+        return self.n_realisations * (self.transient_periods + self.periods_per_realisation) * self.period_s
 
 
 @documented

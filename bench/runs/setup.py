@@ -3,8 +3,8 @@
 Runs (``[experiments]``):
 
 * ``single_<direction>``: band-limited random force in one platform direction, drive off (Fig. 8);
-* ``broadband``: a multi-sine in all six directions shaped to a flat casing spectrum, drive off (Fig. 9,
-  Table 1's experiment column);
+* ``broadband``: an orthogonal periodic multi-sine in all six force directions, drive off (Fig. 9,
+  Table 1); its length is its schedule's (:mod:`bench.runs.broadband`, :func:`run_setup`);
 * ``table2_<k>``: disturbances in all six directions at the five levels of Table 2, drive on, Delta-phi
   measured (Table 2).
 
@@ -17,12 +17,13 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from bench.config import ConfigError, build
+from bench.runs.broadband import PeriodicForces, broadband_plan
 from bench.runs.experiment_params import ExperimentsParams
 from bench.runs.models import nominal_model
 from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
@@ -57,6 +58,8 @@ class Excitation(enum.StrEnum):
 
     RANDOM = "random"
     MULTISINE = "multisine"
+    PERIODIC = "periodic"
+    """The broadband run's orthogonal periodic multi-sine in force space ([experiments.broadband])."""
 
 
 @dataclass(frozen=True)
@@ -74,12 +77,12 @@ class RunSpec:
     excitation : Excitation
         The force signal (a string of its value is accepted).
     force_rms : (6,) array or None
-        Random force RMS per direction [N, N m] (random runs).
+        Force RMS per direction [N, N m] (random and periodic runs).
     casing_rms : (6,) array or None
         Intended casing RMS per direction [m/s^2, rad/s^2] (multi-sine runs, and the targets the random
         levels were solved for).
     seed : int
-        Seed of the random forces.
+        Seed of the random forces (periodic: of the realisations' phases).
     experiment : int or None
         Table 2's experiment number.
     """
@@ -110,8 +113,8 @@ class RunSpec:
             if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ValueError(f"spec.{name} must be null or 6 finite non-negative numbers, got {value!r}")
             object.__setattr__(self, name, arr)
-        if self.excitation is Excitation.RANDOM and self.force_rms is None:
-            raise ValueError("spec.force_rms is needed for a random excitation")
+        if self.excitation in (Excitation.RANDOM, Excitation.PERIODIC) and self.force_rms is None:
+            raise ValueError(f"spec.force_rms is needed for a {self.excitation.value} excitation")
         if self.excitation is Excitation.MULTISINE and self.casing_rms is None:
             raise ValueError("spec.casing_rms is needed for a multi-sine excitation")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
@@ -178,6 +181,10 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     discard = int(round(ex.discard_s * fs))
     if discard < 0 or discard >= duration * fs:
         raise ConfigError(f"experiments.discard_s = {ex.discard_s} must lie in [0, duration {duration} s)")
+    try:
+        broadband_plan(ex.broadband, fs)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     platform = build(PlatformParams, cfg["platform"], "platform")
     excitation = build(ExcitationParams, cfg["excitation"], "excitation")
     for name, f_hi in (("excitation.multisine.f_max_hz", excitation.multisine.f_max_hz),
@@ -217,8 +224,8 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
         runs.append(RunSpec(f"single_{direction}", RunKind.SINGLE, single.drive_on, Excitation.RANDOM, force, None,
                             rnd.seed + 10 * k))
     bb = ex.broadband
-    runs.append(RunSpec("broadband", RunKind.BROADBAND, bb.drive_on, Excitation.MULTISINE, None,
-                        np.asarray(bb.casing_rms), setup.excitation.multisine.seed))
+    runs.append(RunSpec("broadband", RunKind.BROADBAND, bb.drive_on, Excitation.PERIODIC, np.asarray(bb.force_rms),
+                        None, bb.seed))
     t2 = ex.table2
     excitation = Excitation(t2.excitation)
     gains = casing_variance_gains(setup.platform, rnd, setup.fs_hz) if excitation is Excitation.RANDOM else None
@@ -232,8 +239,21 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
 
 
 # ----------------------------------------------------------------------------------------- one run
+def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
+    """``setup`` with the run's own length: the broadband schedule's for a periodic run (R (transient +
+    P) T, whatever ``duration_s``), ``setup`` itself otherwise."""
+    if spec.excitation is not Excitation.PERIODIC:
+        return setup
+    plan = broadband_plan(setup.experiments.broadband, setup.fs_hz)
+    return replace(setup, duration_s=plan.n_samples / setup.fs_hz)
+
+
 def force_source(setup: LabSetup, spec: RunSpec):
     """The force generator of a run and the multi-sine's crest factor (None for random)."""
+    if spec.excitation is Excitation.PERIODIC:
+        ms = PeriodicForces(replace(setup.experiments.broadband, force_rms=tuple(spec.force_rms), seed=spec.seed),
+                            setup.fs_hz)
+        return ms, ms.crest_factor
     if spec.excitation == "multisine":
         ms = flat_casing_multisine(setup.platform, setup.excitation.multisine, spec.casing_rms, setup.fs_hz)
         return ms, ms.crest_factor

@@ -10,7 +10,9 @@ block size, so both give the same numbers.
   drive loop, sensors, phase demodulator) and the casing's accelerometers, by output stream.
 * :class:`EstimatorStage`: leg accelerometers + meter sensors + Delta-phi -> Welch cross-spectra of the
   measured casing accelerations (Eq. 30) and [y_act, y_cor], and the RMS of Delta-phi, from the
-  ``discard`` sample on.
+  ``discard`` sample on; in the broadband run also the leakage-free periodic FRF from the casing
+  accelerations to [y_act, y_cor, s1, s2] (:mod:`estimator.periodic_frf`, from sample 0: the estimator
+  skips each realisation's transient periods itself).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
+from estimator.periodic_frf import PeriodicFrf, PeriodicFrfEstimator
 from estimator.phase_statistics import StreamingMoments, line_amplitude
 from estimator.welch import CrossSpectrum, WelchEstimator, WelchParams
 from meter.as_built import SensorNoise
@@ -137,6 +140,9 @@ class EstimatorResult:
     drive_frequency_hz, drive_amplitude_m : float
         Mean drive (PLL) frequency [Hz] over the analysed samples, and the actuation amplitude |y_act| [m]
         from the measured y_act PSD around it (NaN when the drive is off).
+    frf : PeriodicFrf or None
+        The broadband run's periodic FRF (casing accelerations -> y_act, y_cor, s1, s2); None in the
+        other runs.
     """
 
     spectrum: CrossSpectrum
@@ -145,12 +151,16 @@ class EstimatorResult:
     n_delta_phi: int
     drive_frequency_hz: float
     drive_amplitude_m: float
+    frf: PeriodicFrf | None = None
 
 
 class EstimatorStage:
-    """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on."""
+    """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on, and the
+    periodic FRF from sample 0 when ``periodic`` is given (the broadband run)."""
 
-    def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int) -> None:
+    def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int,
+                 periodic: PeriodicFrfEstimator | None = None) -> None:
+        self.periodic = periodic
         self.reconstruct = CasingReconstructor(platform)
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
         self.discard = int(discard_samples)
@@ -164,6 +174,9 @@ class EstimatorStage:
         """Take one block of samples ``first_sample`` ... (all arrays aligned on it)."""
         n = leg_acceleration.shape[1]
         start = max(0, self.discard - first_sample)
+        if self.periodic is not None:
+            a_all = self.reconstruct.process(leg_acceleration)
+            self.periodic.process(a_all, np.vstack([0.5 * (s1 - s2), 0.5 * (s1 + s2), s1, s2]))
         if start < n:
             a0 = self.reconstruct.process(leg_acceleration[:, start:])
             y_act = 0.5 * (s1[start:] - s2[start:])
@@ -187,5 +200,6 @@ class EstimatorStage:
             n_delta_phi=self.delta_phi.n,
             drive_frequency_hz=f_drive,
             drive_amplitude_m=line_amplitude(spectrum, "y_act", f_drive) if nd else float("nan"),
+            frf=None if self.periodic is None else self.periodic.result(),
         )
 
