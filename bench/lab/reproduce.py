@@ -3,6 +3,8 @@
 Outputs in the folder ``out``:
 
 * ``table1.json|md|csv``, ``table2.json|md|csv``: the tables (numbers from the simulated signals);
+* ``stabilisation_diagram.png|csv``: Table 1's pLSCF stabilisation diagram;
+* ``broadband_frf.uff``: the broadband run's measured FRF matrix, UFF dataset 58 (pyuff);
 * ``fig*.png`` + ``fig*.csv``: Fig. 5, 6 (model) and Fig. 8, 9, 10 (measured against model);
 * ``report.md``: tables, figures and the readings chosen for what the paper leaves open;
 * ``config.toml``: the effective configuration;
@@ -28,9 +30,16 @@ from bench.nodes.rerun_bridge import RerunBridge
 from bench.recording.view import rerun_params
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
-from bench.report.tables import campaign_tables
-from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup
+from bench.report.modal_figures import stabilisation_diagram
+from bench.report.tables import broadband_identification, campaign_tables
+from bench.report.uff import write_frf_uff
+from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup, run_setup
 from meter.modal import CASING_AXES
+
+
+TABLE1_COLUMNS = ("mode", "description", "type", "paper_model_hz", "paper_experiment_hz", "model_hz",
+                  "experiment_hz", "experiment_std_hz", "experiment_damping_ratio", "experiment_damping_std",
+                  "participation", "reason", "as_built_hz", "as_built_damping_ratio")
 
 
 @dataclass(frozen=True)
@@ -51,20 +60,22 @@ def run_campaign(setup: LabSetup, executor: Callable[..., RunResult], progress: 
     """
     t0 = time.perf_counter()
     runs = campaign_runs(setup)
-    total = len(runs) * int(round(setup.duration_s * setup.fs_hz))
+    total = sum(int(round(run_setup(setup, r).duration_s * setup.fs_hz)) for r in runs)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit="sample", unit_scale=True, desc="campaign", dynamic_ncols=True)
     results: dict[str, RunResult] = {}
+    t_offset = 0.0
     try:
-        for k, spec in enumerate(runs):
+        for spec in runs:
             if bar is not None:
                 bar.set_postfix_str(spec.name)
             results[spec.name] = executor(setup, spec, bar.update if bar is not None else None)
             if recorder is not None:
-                _record_run(recorder, setup, results[spec.name], t_offset_s=k * setup.duration_s)
+                _record_run(recorder, setup, results[spec.name], t_offset_s=t_offset)
+            t_offset += results[spec.name].duration_s
     finally:
         if bar is not None:
             bar.close()
@@ -110,8 +121,7 @@ def write_tables(out: Path, table1: dict[str, Any], table2: dict[str, Any]) -> l
     """``table1.*`` and ``table2.*`` as JSON, Markdown and CSV."""
     files = []
     for name, table, rows_key, cols in (
-        ("table1", table1, "modes", ("mode", "description", "paper_model_hz", "paper_experiment_hz", "model_hz",
-                                     "experiment_hz", "as_built_hz", "experiment_std_hz")),
+        ("table1", table1, "modes", TABLE1_COLUMNS),
         ("table2", table2, "experiments", ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad",
                                            "measured_norm", "model_norm", "paper_measured_norm",
                                            "paper_model_norm")),
@@ -162,8 +172,11 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
         with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
                          live=rerun_live) as bridge:
             results, wall = run_campaign(setup, ex, progress, bridge.recorder)
-    t1, t2 = campaign_tables(setup, results)
+    ident = broadband_identification(setup, results["broadband"])
+    t1, t2 = campaign_tables(setup, results, ident)
     files = write_tables(out, t1, t2)
+    files += stabilisation_diagram(ident, results["broadband"].estimate.frf, out)
+    files.append(write_frf_uff(results["broadband"].estimate.frf, out / "broadband_frf.uff"))
     files += write_model_figures(cfg, out, setup.nominal.name)
     files += fig8_transmissibility(results, setup.nominal, out)
     files += fig9_psd_estimates(results["broadband"], setup.nominal, out)
@@ -185,7 +198,8 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         "",
         f"Nominal model: **{setup.nominal.name}**; virtual hardware: as built from the "
         f"**{setup.cfg['meter']['hardware_model']}** model with `[meter.as_built]`. Ran {how}: "
-        f"{len(outcome.results)} runs of {setup.duration_s:g} s at {setup.fs_hz:g} Hz "
+        f"{len(outcome.results)} runs of {setup.duration_s:g} s (the broadband run "
+        f"{outcome.results['broadband'].duration_s:g} s, its schedule's length) at {setup.fs_hz:g} Hz "
         f"({outcome.simulated_s:g} s simulated) in {outcome.wall_s:.1f} s wall "
         f"({outcome.simulated_s / outcome.wall_s:.1f}x real time).",
         "",
@@ -194,11 +208,24 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         "",
         "## Table 1: natural frequencies",
         "",
-        "`experiment_hz` is identified from the broadband run's transfer functions (local modal fit with the "
-        "Welch window's leakage modelled); `as_built_hz` is the virtual hardware's truth.",
+        "`experiment_hz`, `experiment_damping_ratio` and their 1-sigma `*_std` are identified from the "
+        "broadband run's leakage-free periodic FRF (orthogonal multi-sine, Pintelon and Schoukens) by pLSCF "
+        "with a stabilisation diagram and automatic pole selection, LSFD residues, classification of each "
+        "pole by its measured participation (`participation`: the largest output/input pair of "
+        "|R| u_rms) and matching to the nominal modes by type and order. No search bands: a mode that "
+        "is not resolved is reported with its `reason`. `as_built_*` is the virtual hardware's truth, beside "
+        "the measurement for comparison.",
         "",
-        markdown_table(t1["modes"], ("mode", "description", "paper_model_hz", "paper_experiment_hz", "model_hz",
-                                     "experiment_hz", "as_built_hz", "experiment_std_hz")),
+        markdown_table(t1["modes"], TABLE1_COLUMNS),
+        "",
+        f"Measured FRF: {t1['frf']['n_lines']} lines {t1['frf']['f_min_hz']:g}-{t1['frf']['f_max_hz']:g} Hz, "
+        f"{t1['frf']['realisations']} realisations x {t1['frf']['periods_per_realisation']} periods "
+        f"(broadband run {t1['frf']['run_length_s']:g} s), largest condition number of the realisation matrix "
+        f"{t1['frf']['max_condition']:.3g}; in `broadband_frf.uff` (UFF 58: FRFs of y_act, y_cor, s1, s2 over "
+        "the six casing accelerations). Stabilisation diagram:",
+        "",
+        "![Stabilisation diagram](stabilisation_diagram.png)",
+        "Data: `stabilisation_diagram.csv`",
         "",
         "## Table 2: RMS phase error",
         "",

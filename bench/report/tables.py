@@ -1,103 +1,91 @@
-"""From run results to Table 1 and Table 2: resonance identification and the Eq. 29 comparison.
+"""From run results to Table 1 and Table 2: modal identification and the Eq. 29 comparison.
 
-Every number produced here comes from the estimator's cross-spectra and Delta-phi statistics of the
-simulated signals; the nominal model enters only where the paper uses it (Eq. 29's transmissibility, and
-to name which measured peak is which mode). The paper's own numbers are carried alongside for
+Every number produced here comes from the estimator's periodic FRF, cross-spectra and Delta-phi
+statistics of the simulated signals; the nominal model enters only where the paper uses it (Eq. 29's
+transmissibility, and to name which identified mode is which: by type and order, no search bands). The paper's own numbers are carried alongside for
 comparison, never used to compute.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from bench.runs.setup import LabSetup, RunResult
 from bench.config import build
-from estimator.identification import IdentificationParams, ModeEstimate, identify_from_spectrum
+from bench.report.modal_id import ModalIdentification, identify_modes
+from bench.runs.broadband import FRF_OUTPUTS
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from estimator.transmissibility import FrequencyGridParams
 from estimator.welch import CrossSpectrum
 from meter import paper_data
-from meter.modal import CASING_AXES, ModalModel
-
-#: Which measured transfer functions show which mode type (Section 3.3 and Fig. 9): the Coriolis modes in
-#: y_cor from a_y and alpha_Rx, the actuation modes in y_act from alpha_Rz, the in-plane modes in y_act
-#: (through the sensors' in-plane crosstalk) from the in-plane inputs a_x, a_z and alpha_Ry.
-IDENTIFICATION_PATHS: dict[str, tuple[tuple[str, str], ...]] = {
-    "coriolis": (("a_y", "y_cor"), ("alpha_Rx", "y_cor")),
-    "actuation": (("alpha_Rz", "y_act"),),
-    "in-plane": (("a_x", "y_act"), ("a_z", "y_act"), ("alpha_Ry", "y_act")),
-}
-
-#: Each mode is searched for within this factor of its model frequency (Table 1's largest
-#: model/experiment gap is 274/238 = 1.15), and no closer than halfway to its neighbours of the same type.
-MAX_MATCH_RATIO = 1.3
+from meter.modal import CASING_AXES
 
 
-@dataclass(frozen=True)
-class IdentifiedMode:
-    mode: int
-    model_hz: float
-    estimate: ModeEstimate | None
+def _participation_main(participation: np.ndarray | None) -> str | None:
+    """The largest entry of a normalised participation matrix, as ``output/input``."""
+    if participation is None:
+        return None
+    o, i = np.unravel_index(int(np.argmax(participation)), participation.shape)
+    return f"{FRF_OUTPUTS[o]}/{CASING_AXES[i]}"
 
 
-def identify_table1(cs: CrossSpectrum, nominal: ModalModel, params: IdentificationParams) -> list[IdentifiedMode]:
-    """Identify the tube's resonances in the measured FRFs and match them to the nominal modes by type."""
-    out: dict[int, IdentifiedMode] = {}
-    for mode_type, pairs in IDENTIFICATION_PATHS.items():
-        wanted = [i for i, t in enumerate(nominal.mode_types) if t == mode_type]
-        if not wanted:
-            continue
-        bands = search_bands(nominal.frequencies_hz[wanted], params)
-        for i, band in zip(wanted, bands, strict=True):
-            try:
-                (found,) = identify_from_spectrum(cs, list(pairs), params, bands=[band])
-            except ValueError:
-                found = None  # no resolvable peak in the band: reported as not identified
-            out[i] = IdentifiedMode(i + 1, float(nominal.frequencies_hz[i]), found)
-    return [out[i] for i in sorted(out)]
+def _num(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
 
 
-def search_bands(f_model_hz: np.ndarray, params: IdentificationParams) -> list[tuple[float, float]]:
-    """A search band per model mode: f / r ... f * r (r = :data:`MAX_MATCH_RATIO`), split at the geometric
-    mean between neighbouring modes of the same group and clipped to the identification range."""
-    f = np.asarray(f_model_hz, dtype=float)
-    order = np.argsort(f)
-    bands: list[tuple[float, float]] = [(0.0, 0.0)] * f.size
-    for rank, k in enumerate(order):
-        lo, hi = f[k] / MAX_MATCH_RATIO, f[k] * MAX_MATCH_RATIO
-        if rank > 0:
-            lo = max(lo, float(np.sqrt(f[k] * f[order[rank - 1]])))
-        if rank < f.size - 1:
-            hi = min(hi, float(np.sqrt(f[k] * f[order[rank + 1]])))
-        bands[k] = (max(lo, params.f_min_hz), min(hi, params.f_max_hz))
-    return bands
+def broadband_identification(setup: LabSetup, broadband: RunResult) -> ModalIdentification:
+    """pLSCF + LSFD + matching on the broadband run's periodic FRF (:mod:`bench.report.modal_id`)."""
+    frf = broadband.estimate.frf
+    if frf is None:
+        raise ValueError(f"run {broadband.spec.name} has no periodic FRF (Table 1 needs the broadband run)")
+    return identify_modes(frf, setup.nominal, setup.experiments.broadband.analysis_band_hz)
 
 
-def table1(setup: LabSetup, broadband: RunResult) -> dict[str, Any]:
-    """Table 1: natural frequencies of the nominal model and identified from the broadband run."""
-    params = build(IdentificationParams, setup.cfg["estimator"]["identification"], "estimator.identification")
-    modes = identify_table1(broadband.estimate.spectrum, setup.nominal, params)
+def table1(setup: LabSetup, broadband: RunResult, ident: ModalIdentification | None = None) -> dict[str, Any]:
+    """Table 1: natural frequencies and damping ratios identified from the broadband run's FRF.
+
+    Per mode: frequency and damping ratio with their 1-sigma uncertainties, the measured participation
+    (normalised ``|R[o, i]| u_rms[i]``, the largest pair and the full matrix), or why the mode was not
+    identified. The as-built truth stands beside the measurement (``as_built_*``), never in it.
+    """
+    ident = broadband_identification(setup, broadband) if ident is None else ident
+    frf = broadband.estimate.frf
     rows = []
-    for m in modes:
-        k = m.mode - 1
-        est = m.estimate
+    for k, m in enumerate(ident.modes):
         rows.append({
-            "mode": m.mode,
+            "mode": k + 1,
             "description": paper_data.TABLE1_DESCRIPTIONS[k] if k < len(paper_data.TABLE1_DESCRIPTIONS) else "",
-            "type": setup.nominal.mode_types[k],
+            "type": m.mode_type,
             "paper_model_hz": float(paper_data.TABLE1_MODEL_HZ[k]),
             "paper_experiment_hz": float(paper_data.TABLE1_EXPERIMENT_HZ[k]),
-            "model_hz": m.model_hz,
-            "experiment_hz": None if est is None else est.frequency_hz,
-            "experiment_std_hz": None if est is None else est.frequency_std_hz,
-            "experiment_damping_ratio": None if est is None else est.damping_ratio,
+            "model_hz": float(setup.nominal.frequencies_hz[k]),
+            "identified": bool(m.identified),
+            "experiment_hz": _num(m.frequency_hz),
+            "experiment_std_hz": _num(m.frequency_std_hz),
+            "experiment_damping_ratio": _num(m.damping_ratio),
+            "experiment_damping_std": _num(m.damping_std),
+            "participation": _participation_main(m.participation),
+            "participation_matrix": None if m.participation is None else np.round(m.participation, 4).tolist(),
+            "reason": m.reason or None,
             "as_built_hz": float(setup.as_built.frequencies_hz[k]),
+            "as_built_damping_ratio": float(setup.as_built.damping_ratios[k]),
         })
-    return {"model": setup.nominal.name, "source_run": broadband.spec.name, "modes": rows}
+    return {
+        "model": setup.nominal.name, "source_run": broadband.spec.name,
+        "method": "pLSCF (PolyMAX) with stabilisation and automatic pole selection, LSFD residues, "
+                  "classification by measured participation, matching by type and order",
+        "frf": {"n_lines": int(frf.f_hz.size), "f_min_hz": float(frf.f_hz[0]), "f_max_hz": float(frf.f_hz[-1]),
+                "realisations": frf.n_realisations, "periods_per_realisation": frf.n_periods,
+                "max_condition": float(np.max(frf.condition)), "run_length_s": broadband.duration_s,
+                "inputs": list(CASING_AXES), "outputs": list(FRF_OUTPUTS),
+                "participation_order": "matrix rows = outputs, columns = inputs"},
+        "analysis_band_hz": list(ident.polymax.band_hz),
+        "poles_hz": [float(p.frequency_hz) for p in ident.polymax.poles],
+        "modes": rows,
+    }
 
 
 def psd_matrix_for_eq29(cs: CrossSpectrum, f_range_hz: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -154,7 +142,8 @@ def table2(setup: LabSetup, runs: Sequence[RunResult]) -> dict[str, Any]:
     return {"model": setup.nominal.name, "normalised_by": "experiment 1 measured_rms_rad", "experiments": rows}
 
 
-def campaign_tables(setup: LabSetup, results: Mapping[str, RunResult]) -> tuple[dict[str, Any], dict[str, Any]]:
+def campaign_tables(setup: LabSetup, results: Mapping[str, RunResult],
+                    ident: ModalIdentification | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """Table 1 (from the broadband run) and Table 2 (from the table2 runs, in order)."""
     t2_runs = sorted((r for r in results.values() if r.spec.kind == "table2"), key=lambda r: r.spec.experiment)
-    return table1(setup, results["broadband"]), table2(setup, t2_runs)
+    return table1(setup, results["broadband"], ident), table2(setup, t2_runs)
