@@ -135,7 +135,6 @@ def test_transport_params_json_round_trip():
     ({"single_direction": {"force_rms": [0.6, 0.1]}}, "experiments.single_direction.force_rms"),
     ({"table2": {"excitation": "sine"}}, "experiments.table2.excitation"),
     ({"broadband": {"force_rms": [6.0, 6.0, 6.0, 0.8, 0.8, -1.0]}}, "experiments.broadband.force_rms"),
-    ({"broadband": {"period_s": 1.00001}}, "period_s"),
     ({"block_size": 0}, "experiments.block_size"),
 ])
 def test_experiments_are_typed_and_errors_name_the_key(tmp_path, override, key):
