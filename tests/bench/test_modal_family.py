@@ -11,8 +11,7 @@ from bench.runs.models import nominal_model
 from meter import paper_data
 
 SEED = 2026
-#: A short broadband schedule for the fast variants (35 s: 1 s periods, 7 realisations of 3 + 2 periods).
-SHORT = {"period_s": 1.0, "n_realisations": 7, "transient_periods": 3, "periods_per_realisation": 2}
+F_TOL, ZETA_TOL = 0.003, 0.20
 
 
 def _check(out, f_tol, zeta_tol):
@@ -24,15 +23,16 @@ def _check(out, f_tol, zeta_tol):
 
 def test_issue_example_instrument_mode6_at_245hz():
     truth = np.array([41.0, 62.5, 90.0, 180.0, 197.0, 245.0, 330.0, 510.0])
-    out = identify_instrument(load_config(), truth, np.full(8, 0.002), SHORT)
+    out = identify_instrument(load_config(), truth, np.full(8, 0.002))
     assert out["rows"][5]["experiment_hz"] == pytest.approx(245.0, rel=0.003)
-    _check(out, 0.01, 0.5)
+    _check(out, F_TOL, ZETA_TOL)
 
 
 @pytest.mark.parametrize("k", range(3))
-def test_family_fast_variant_short_run(k):
+def test_family_fast_variant_first_3_instruments(k):
+    # The first 3 of the slow test's 20, on the campaign's default broadband run (216 s, ~30 s wall each).
     f, zeta = draw_instruments(paper_data.TABLE1_EXPERIMENT_HZ, 3, SEED)[k]
-    _check(identify_instrument(load_config(), f, zeta, SHORT), 0.01, 0.5)
+    _check(identify_instrument(load_config(), f, zeta), F_TOL, ZETA_TOL)
 
 
 def _family(cfg, base_hz, n=20):
@@ -43,7 +43,7 @@ def _family(cfg, base_hz, n=20):
               f"max zeta err {100 * out['zeta_err'].max():.2f} %, wall {out['wall_s']:.0f} s", flush=True)
         worst_f.append(out["f_err"].max())
         worst_z.append(out["zeta_err"].max())
-        _check(out, 0.003, 0.20)
+        _check(out, F_TOL, ZETA_TOL)
     print(f"worst f {100 * max(worst_f):.4f} %, median {100 * np.median(worst_f):.4f} %; worst zeta "
           f"{100 * max(worst_z):.2f} %, median {100 * np.median(worst_z):.2f} %")
 
