@@ -5,12 +5,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.report.tables import table1, table2
+from bench.report.tables import table2
 from bench.lab.executor import run_in_process
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import load_config, merge
 
 SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
+#: A 9 s broadband schedule: 0.5 s periods, 6 realisations of 1 + 2 periods.
+BROADBAND_9S = {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1, "periods_per_realisation": 2}
 
 
 def _short_setup(block_size, overrides=None):
@@ -31,14 +33,18 @@ def test_table2_numbers_do_not_depend_on_block_size():
     np.testing.assert_allclose(values[1:], values[:1].repeat(2, axis=0), rtol=1e-9, atol=0)
 
 
-def test_broadband_identification_follows_the_as_built_frequencies():
-    shifted = (np.array([42.2, 61.1, 88.3, 183.0, 193.0, 238.0, 335.0, 500.0]) * 1.03).tolist()
-    setup = _short_setup(2400, {"experiments": {"duration_s": 12.0, "discard_s": 2.0},
-                                "meter": {"as_built": {"natural_frequencies_hz": shifted}}})
-    spec = next(r for r in campaign_runs(setup) if r.name == "broadband")
-    rows = table1(setup, run_in_process(setup, spec))["modes"]
-    for row, truth in zip(rows, shifted, strict=True):
-        assert row["experiment_hz"] == pytest.approx(truth, rel=0.01), row
+def test_broadband_frf_does_not_depend_on_block_size():
+    # The periodic FRF (the modes' identification: tests/bench/test_modal_family.py) on a 9 s schedule.
+    frfs = []
+    for block in (1000, 2400):
+        setup = _short_setup(block, {"experiments": {"broadband": BROADBAND_9S}})
+        spec = next(r for r in campaign_runs(setup) if r.name == "broadband")
+        result = run_in_process(setup, spec)
+        assert result.duration_s == 9.0
+        frfs.append(result.estimate.frf)
+    np.testing.assert_allclose(frfs[1].H, frfs[0].H, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(frfs[1].sigma_noise, frfs[0].sigma_noise, rtol=1e-7, atol=0)
+    assert frfs[0].H.shape == (4, 6, 308) and np.all(np.isfinite(frfs[0].H))
 
 
 def test_measured_rms_grows_in_proportion_to_the_disturbance():
@@ -75,7 +81,8 @@ def test_full_campaign_meets_the_acceptance_criteria():
         results, _ = run_campaign(setup, ex)
     t1, t2 = campaign_tables(setup, results)
     for row in t1["modes"]:
-        assert row["experiment_hz"] == pytest.approx(row["as_built_hz"], rel=0.01), row
+        assert row["experiment_hz"] == pytest.approx(row["as_built_hz"], rel=0.003), row
+        assert row["experiment_damping_ratio"] == pytest.approx(row["as_built_damping_ratio"], rel=0.2), row
     rows = t2["experiments"]
     for r in rows[1:]:
         assert r["model_rms_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.10), r

@@ -3,12 +3,15 @@
 import json
 
 import pytest
+import pyuff
 import rerun.chunk as rc
 
 from bench.config import load_config, merge
 from bench.lab.reproduce import reproduce
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5},
+SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5,
+                         "broadband": {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1,
+                                       "periods_per_realisation": 2}},
          "analysis": {"transmissibility": {"n_points": 2000}}}
 
 
@@ -28,6 +31,10 @@ def test_writes_tables_figures_report_config_and_recording(outcome):
         assert (out / f"{fig}.png").exists() and (out / f"{fig}.csv").exists()
         assert f"{fig}.png" in (out / "report.md").read_text()
     assert load_config(out / "config.toml") == merge(load_config(), SHORT)
+    assert "stabilisation_diagram.png" in (out / "report.md").read_text()
+    assert (out / "stabilisation_diagram.png").exists() and (out / "stabilisation_diagram.csv").exists()
+    sets = pyuff.UFF(str(out / "broadband_frf.uff")).read_sets()
+    assert len(sets) == 24 and sets[0]["func_type"] == 4 and sets[0]["x"].size == 308
 
 
 def test_table_schemas(outcome):
@@ -35,7 +42,11 @@ def test_table_schemas(outcome):
     t1 = json.loads((out / "table1.json").read_text())
     assert [m["mode"] for m in t1["modes"]] == list(range(1, 9))
     for m in t1["modes"]:
-        assert {"mode", "description", "paper_model_hz", "paper_experiment_hz", "model_hz", "experiment_hz"} <= set(m)
+        assert {"mode", "description", "type", "paper_model_hz", "paper_experiment_hz", "model_hz", "identified",
+                "experiment_hz", "experiment_std_hz", "experiment_damping_ratio", "experiment_damping_std",
+                "participation", "reason", "as_built_hz", "as_built_damping_ratio"} <= set(m)
+        assert m["identified"] == (m["reason"] is None) == (m["experiment_hz"] is not None)
+    assert t1["frf"]["run_length_s"] == 9.0
     t2 = json.loads((out / "table2.json").read_text())
     assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5]
     for e in t2["experiments"]:
