@@ -52,9 +52,10 @@ def main(argv: list[str] | None = None) -> int:
             z_err.append(out["zeta_err"])
             walls.append(out["wall_s"])
             run_s = out["run_s"]
-            m = int(np.argmax(out["f_err"]))
-            if out["f_err"][m] > worst[0]:
-                worst = (out["f_err"][m], f"instrument {k} mode {m + 1}")
+            fin = np.where(np.isfinite(out["f_err"]), out["f_err"], -1.0)  # worst among the identified
+            m = int(np.argmax(fin))
+            if fin[m] > worst[0]:
+                worst = (fin[m], f"instrument {k} mode {m + 1}")
         fe, ze = np.concatenate(f_err), np.concatenate(z_err)
         ok = np.isfinite(fe)
         print(f"{length:>8} {run_s:>8g} {100 * fe[ok].max():>10.4f} {100 * np.median(fe[ok]):>11.4f} "
