@@ -137,6 +137,10 @@ def write_tables(out: Path, table1: dict[str, Any], table2: dict[str, Any]) -> l
     return files
 
 
+def _levels(levels: Mapping[str, float | None]) -> str:
+    return ", ".join(f"{k} {_fmt(v)}" for k, v in levels.items())
+
+
 def _fmt(v: Any) -> str:
     if v is None:
         return "-"
@@ -221,7 +225,9 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         f"Measured FRF: {t1['frf']['n_lines']} lines {t1['frf']['f_min_hz']:g}-{t1['frf']['f_max_hz']:g} Hz, "
         f"{t1['frf']['realisations']} realisations x {t1['frf']['periods_per_realisation']} periods "
         f"(broadband run {t1['frf']['run_length_s']:g} s), largest condition number of the realisation matrix "
-        f"{t1['frf']['max_condition']:.3g}; in `broadband_frf.uff` (UFF 58: FRFs of y_act, y_cor, s1, s2 over "
+        f"{t1['frf']['max_condition']:.3g}; median relative noise level (period scatter) "
+        f"{_levels(t1['frf']['relative_noise'])}, nonlinear distortion level (realisation scatter) "
+        f"{_levels(t1['frf']['relative_nonlinear'])}. The FRF matrix is in `broadband_frf.uff` (UFF 58: FRFs of y_act, y_cor, s1, s2 over "
         "the six casing accelerations). Stabilisation diagram:",
         "",
         "![Stabilisation diagram](stabilisation_diagram.png)",

@@ -32,6 +32,16 @@ def _participation_main(participation: np.ndarray | None) -> str | None:
     return f"{FRF_OUTPUTS[o]}/{CASING_AXES[i]}"
 
 
+def _relative_level(sigma: np.ndarray, h: np.ndarray, u_rms: np.ndarray) -> dict[str, float | None]:
+    """Per output, the median over lines of the output's uncertainty relative to its level in the run,
+    ``sqrt(sum_i (sigma[o, i] u_i)^2 / sum_i |H[o, i] u_i|^2)`` [-] (None when not estimable)."""
+    u = np.asarray(u_rms)[None, :, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.sqrt(np.sum((sigma * u) ** 2, axis=1) / np.sum(np.abs(h * u) ** 2, axis=1))
+    return {o: _num(float(np.nanmedian(v))) if np.any(np.isfinite(v)) else None
+            for o, v in zip(FRF_OUTPUTS, r, strict=True)}
+
+
 def _num(v: float) -> float | None:
     return float(v) if np.isfinite(v) else None
 
@@ -81,7 +91,11 @@ def table1(setup: LabSetup, broadband: RunResult, ident: ModalIdentification | N
                 "realisations": frf.n_realisations, "periods_per_realisation": frf.n_periods,
                 "max_condition": float(np.max(frf.condition)), "run_length_s": broadband.duration_s,
                 "inputs": list(CASING_AXES), "outputs": list(FRF_OUTPUTS),
-                "participation_order": "matrix rows = outputs, columns = inputs"},
+                "participation_order": "matrix rows = outputs, columns = inputs",
+                # The noise level from the period scatter, the nonlinear-distortion level from the
+                # realisation scatter, each relative to the output's level (median over lines).
+                "relative_noise": _relative_level(frf.sigma_noise, frf.H, frf.u_rms),
+                "relative_nonlinear": _relative_level(frf.sigma_nonlinear, frf.H, frf.u_rms)},
         "analysis_band_hz": list(ident.polymax.band_hz),
         "poles_hz": [float(p.frequency_hz) for p in ident.polymax.poles],
         "modes": rows,
