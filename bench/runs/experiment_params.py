@@ -135,7 +135,7 @@ class Table2Params:
     excitation: str = param(
         "random", "",
         '"random": independent band-limited random forces ([excitation.random] band and order) in all six '
-        'directions, a continuous spectrum; "multisine": the broadband multi-sine. Default "random": the '
+        'directions, a continuous spectrum; "multisine": the [excitation.multisine] multi-sine shaped through the inverse platform response to the casing targets. Default "random": the '
         "tube's Coriolis resonance (0.17 Hz wide) falls between the 1 Hz lines of a multi-sine, which then "
         "under-excites it compared with the continuous Eq. 29 integral (see the report).",
     )
