@@ -37,7 +37,7 @@ import tomlkit
 
 import paramdoc
 from bench.recording.params import RerunParams
-from bench.runs.experiment_params import ExperimentsParams
+from bench.experiment_params import ExperimentsParams
 from bench.transport.params import TransportParams
 from estimator.identification import IdentificationParams
 from estimator.rms_error import PhaseErrorParams
@@ -312,6 +312,11 @@ def build(cls: type[T], table: Mapping[str, Any], where: str = "") -> T:
 
 
 # ------------------------------------------------------------------------------- commented TOML
+def rerun_params(cfg: Mapping[str, Any]) -> RerunParams:
+    """:class:`RerunParams` from a config tree's ``[rerun]`` section."""
+    return build(RerunParams, cfg["rerun"], "rerun")
+
+
 def transport_params(config_path: str | Path | None = None) -> TransportParams:
     """:class:`TransportParams` of the effective config (defaults, overridden by the TOML file ``config_path``)."""
     return build(TransportParams, load_config(config_path)["transport"], "transport")

@@ -1,14 +1,14 @@
 """Benchmark of Table 1's modal identification over a seeded family of as-built instruments.
 
 For each instrument (every natural frequency within +-12 % of Table 1's experiment column, every
-damping ratio in 0.001-0.005, :func:`bench.runs.instrument_family.draw_instruments`) the campaign's
+damping ratio in 0.001-0.005, :func:`bench.lab.instrument_family.draw_instruments`) the campaign's
 broadband run goes through the in-process bench, then pLSCF + LSFD + mode matching (Table 1). Prints,
 per run length, the worst and median relative error over all modes and instruments of the frequency and
 the damping ratio (a mode not identified counts as an infinite error and is counted apart), and the wall
 time per run (run + identification).
 
 Run lengths: ``20`` and ``60`` s use the schedules of
-:data:`~bench.runs.instrument_family.SHORT_SCHEDULES` (17.5 s and 56 s: whole periods of 7
+:data:`~bench.lab.instrument_family.SHORT_SCHEDULES` (17.5 s and 56 s: whole periods of 7
 realisations); ``default`` is the campaign's own broadband run (216 s).
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/identification.py [--instruments 20] [--lengths 20 60]``.
@@ -21,7 +21,7 @@ import argparse
 import numpy as np
 
 from bench.config import load_config, merge
-from bench.runs.instrument_family import SHORT_SCHEDULES, draw_instruments, identify_instrument
+from bench.lab.instrument_family import SHORT_SCHEDULES, draw_instruments, identify_instrument
 from bench.runs.models import nominal_model
 from meter import paper_data
 

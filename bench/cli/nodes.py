@@ -94,7 +94,7 @@ def up_command(ctx: click.Context, bench: str, config_path: Path | None, realtim
             from bench.nodes.rerun_bridge import RerunBridge
 
             try:
-                from bench.recording.view import rerun_params
+                from bench.config import rerun_params
                 from bench.transport.streams import bench_subscriber
 
                 stack.enter_context(RerunBridge(bench_subscriber(bench_procs.session, bench), bench,

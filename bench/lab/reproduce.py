@@ -7,7 +7,7 @@ Outputs in the folder ``out``:
 * ``broadband_frf.uff``: the broadband run's measured FRF matrix, UFF dataset 58 (pyuff);
 * ``fig*.png`` + ``fig*.csv``: Fig. 5, 6 (model) and Fig. 8, 9, 10 (measured against model);
 * ``report.md``: tables, figures and the readings chosen for what the paper leaves open;
-* ``config.toml``: the effective configuration;
+* ``config.toml``: the configuration the runs used (``--duration`` and ``--block-size`` included), documented;
 * ``run.rrd``: the Rerun recording (decimated signals and the spectra against model curves).
 """
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import time
+from functools import partial
 from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
@@ -24,10 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.config import dumps
+from bench.config import merge, render, rerun_params
 from bench.lab.executor import InProcessExecutor
 from bench.nodes.rerun_bridge import RerunBridge
-from bench.recording.view import rerun_params
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
 from bench.report.modal_figures import stabilisation_diagram
@@ -173,7 +173,8 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     out.mkdir(parents=True, exist_ok=True)
     how = "in process (the nodes' code on the in-memory bus)" if in_process else "through the Zenoh nodes"
     with open_executor(cfg, in_process, bench=bench, launch=launch, log_dir=log_dir, realtime=realtime) as ex:
-        with RerunBridge(ex.subscriber, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
+        record = partial(ex.subscriber, complete=True)  # the campaign's own recording: every block
+        with RerunBridge(record, ex.bench, ex.rates, rerun_params(cfg), rrd_path=out / "run.rrd",
                          live=rerun_live) as bridge:
             results, wall = run_campaign(setup, ex, progress, bridge.recorder)
     ident = broadband_identification(setup, results["broadband"])
@@ -186,7 +187,9 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     files += fig9_psd_estimates(results["broadband"], setup.nominal, out)
     t2_runs = sorted((r for r in results.values() if r.spec.kind is RunKind.TABLE2), key=lambda r: r.spec.experiment)
     files += fig10_disturbance_psds(t2_runs, out)
-    (out / "config.toml").write_text(dumps(cfg))
+    # The config the runs used: --duration and --block-size included, every key with its doc and unit.
+    used = merge(cfg, {"experiments": {"duration_s": setup.duration_s, "block_size": setup.block_size}})
+    (out / "config.toml").write_text(render(used))
     simulated = sum(r.duration_s for r in results.values())
     outcome = CampaignOutcome(t1, t2, results, wall, simulated, files)
     (out / "report.md").write_text(report_markdown(setup, outcome, how))

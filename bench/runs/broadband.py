@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.runs.experiment_params import BroadbandParams
+from bench.experiment_params import BroadbandParams
 from estimator.multisine import orthogonal_multisine
 from estimator.periodic_frf import PeriodicFrfEstimator, PeriodicFrfParams
 

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from bench.config import ConfigError, build
+from bench.experiment_params import ExperimentsParams
 from bench.runs.broadband import PeriodicForces, broadband_plan
-from bench.runs.experiment_params import ExperimentsParams
 from bench.runs.models import nominal_model
 from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
 from estimator.welch import WelchParams

@@ -20,11 +20,13 @@ _SECONDS = (
     "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s", "thread_join_timeout_s",
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
-    "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s",
+    "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s", "heartbeat_s", "hung_after_s",
+    "silent_after_s", "link_settle_s", "recover_s",
 )
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
-           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels")
+           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
+           "observer_capacity")
 
 
 @documented
@@ -64,10 +66,11 @@ class TransportParams:
         "every interface. With three or more peers every one needs a listener, or they do not relay.",
     )
     lease_ms: int = param(
-        1000, "ms",
-        "Link lease: a hung node is seen gone after about this long. Trade-off: a consumer that stops "
-        "draining for longer than the lease also makes zenoh close the link (the blocks in between are "
-        "lost, reported as a gap). 1000 ms gives ~1 s detection and tolerates consumer stalls below ~1 s.",
+        10000, "ms",
+        "Link lease: zenoh closes a link that stays silent this long. Observed with 1000 ms on a loaded "
+        "2-core host: links dropped with no fault (blocks lost, runs failed). Hung nodes are not found by "
+        "the lease but by the executor's heartbeat watchdog (hung_after_s, silent_after_s), so the lease "
+        "only has to survive load: zenoh's default.",
     )
     keep_alive: int = param(4, "-", "Keep-alive messages per lease period (zenoh's default).")
     block_wait_before_close_us: int = param(
@@ -89,6 +92,31 @@ class TransportParams:
         "a data block of 12 channels x 2400 samples is 230 kB.",
     )
     max_channels: int = param(64, "-", "Most channels a block may have (else rejected as channel_count).")
+    heartbeat_s: float = param(
+        0.1, "s", "Interval of a node's heartbeat on cmfm/<bench>/<node>/heartbeat, put by a thread of its own."
+    )
+    hung_after_s: float = param(
+        1.0, "s",
+        "Executor watchdog: a stopped process (SIGSTOP, T in /proc) whose heartbeat has not arrived for this "
+        "long is hung; with the watch's poll and a run_status round it is reported within ~1.6 s.",
+    )
+    silent_after_s: float = param(
+        5.0, "s",
+        "Executor watchdog: a node whose process runs (or is on another machine) is hung after this long "
+        "without a heartbeat. Longer: observed beside two CPU hogs, a busy meter's heartbeat thread once "
+        "waited 1.1 s for the GIL while the node was well.",
+    )
+    link_settle_s: float = param(
+        0.2, "s",
+        "A liveliness token that went while its process still runs is judged this long after: time for the "
+        "process exit (killed) or the other tokens (router lost) to show, so the cause named is the right one.",
+    )
+    recover_s: float = param(
+        3.0, "s", "Before a run: how long a hung or invisible node may take to come back before it is restarted."
+    )
+    observer_capacity: int = param(
+        256, "-", "Blocks buffered per stream for an observer of the executor (e.g. the Rerun bridge)."
+    )
     max_run_s: float = param(
         86400.0, "s", "Longest run a node accepts in start_run (a day: longer site replays go in several runs)."
     )

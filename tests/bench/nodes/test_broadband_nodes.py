@@ -8,7 +8,7 @@ import numpy as np
 from bench.lab.executor import run_in_process
 from bench.lab.node_executor import NodeExecutor
 from bench.runs.setup import campaign_runs, lab_setup
-from tests.bench.test_nodes import assert_same_result, short_cfg
+from tests.bench.nodes.test_nodes import assert_same_result, short_cfg
 
 BROADBAND_9S = {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1, "periods_per_realisation": 2}
 

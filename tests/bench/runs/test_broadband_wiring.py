@@ -9,7 +9,7 @@ from bench.config import ConfigError, load_config, merge
 from bench.nodes.frf_codec import decode_frf, encode_frf
 from bench.report.uff import write_frf_uff
 from bench.runs.broadband import FRF_OUTPUTS, PeriodicForces, broadband_plan
-from bench.runs.experiment_params import BroadbandParams
+from bench.experiment_params import BroadbandParams
 from bench.runs.setup import campaign_runs, lab_setup, run_setup
 from estimator.periodic_frf import PeriodicFrf
 from meter.modal import CASING_AXES

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bench.config import load_config, merge
-from bench.runs.instrument_family import draw_instruments, identify_instrument
+from bench.lab.instrument_family import draw_instruments, identify_instrument
 from bench.runs.models import nominal_model
 from meter import paper_data
 

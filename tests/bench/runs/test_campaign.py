@@ -34,7 +34,7 @@ def test_table2_numbers_do_not_depend_on_block_size():
 
 
 def test_broadband_frf_does_not_depend_on_block_size():
-    # The periodic FRF (the modes' identification: tests/bench/test_modal_family.py) on a 9 s schedule.
+    # The periodic FRF (the modes' identification: tests/bench/runs/test_modal_family.py) on a 9 s schedule.
     frfs = []
     for block in (1000, 2400):
         setup = _short_setup(block, {"experiments": {"broadband": BROADBAND_9S}})

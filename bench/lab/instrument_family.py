@@ -1,5 +1,5 @@
 """A seeded family of as-built instruments, and the schedules of shorter broadband runs, for the modal
-identification's acceptance test and benchmark (``tests/bench/test_modal_family.py``,
+identification's acceptance test and benchmark (``tests/bench/runs/test_modal_family.py``,
 ``benchmarks/identification.py``).
 
 Instrument k draws every natural frequency independently within +-``spread`` of a base column (Table 1's
@@ -9,12 +9,16 @@ uniform, from ``numpy.random.default_rng([seed, k])``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from bench.config import merge
+from bench.lab.executor import run_in_process
+from bench.report.tables import table1
+from bench.runs.setup import campaign_runs, lab_setup
 
 #: Broadband schedules of the benchmark's shorter runs, by nominal length [s]: the minimum of 7
 #: realisations (one degree of freedom for the nonlinear-distortion estimate), 2 used periods each.
@@ -75,12 +79,6 @@ def identify_instrument(cfg: Mapping[str, Any], f_hz: np.ndarray, zeta: np.ndarr
     """The campaign's broadband run in process for one instrument, then Table 1; its errors against the
     truth. Returns ``rows`` (Table 1), ``f_err``, ``zeta_err`` (relative, per mode), ``run_s`` (the
     run's length [s]) and ``wall_s`` (run + identification [s])."""
-    import time
-
-    from bench.lab.executor import run_in_process
-    from bench.report.tables import table1
-    from bench.runs.setup import campaign_runs, lab_setup
-
     t0 = time.perf_counter()
     setup = lab_setup(instrument_config(cfg, f_hz, zeta, broadband))
     spec = next(r for r in campaign_runs(setup) if r.name == "broadband")

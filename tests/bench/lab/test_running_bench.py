@@ -9,7 +9,7 @@ from bench.config import dumps, merge
 from bench.lab.executor import run_in_process
 from bench.lab.node_executor import NodeExecutor
 from bench.runs.setup import campaign_runs, lab_setup
-from tests.bench.test_nodes import short_cfg
+from tests.bench.nodes.test_nodes import short_cfg
 
 
 @pytest.fixture(scope="module")
