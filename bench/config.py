@@ -38,6 +38,7 @@ import tomlkit
 import paramdoc
 from bench.recording.params import RerunParams
 from bench.experiment_params import ExperimentsParams
+from bench.site_params import SiteSectionParams
 from bench.transport.params import TransportParams
 from estimator.identification import IdentificationParams
 from estimator.rms_error import PhaseErrorParams
@@ -150,6 +151,7 @@ class BenchConfig:
     meter: MeterParams = table(MeterParams)
     model: ModelParams = table(ModelParams)
     rerun: RerunParams = table(RerunParams)
+    site: SiteSectionParams = table(SiteSectionParams)
     platform: PlatformParams = table(PlatformParams)
     excitation: ExcitationParams = table(ExcitationParams)
     transport: TransportParams = table(TransportParams)
@@ -164,6 +166,7 @@ DEFAULT_FILES: dict[str, tuple[str, ...]] = {
     "meter.toml": ("meter",),
     "model.toml": ("model",),
     "rerun.toml": ("rerun",),
+    "site.toml": ("site",),
     "stewart.toml": ("platform", "excitation"),
     "transport.toml": ("transport",),
 }

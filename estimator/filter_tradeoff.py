@@ -35,7 +35,7 @@ STEP_LENGTH_TIME_CONSTANTS = 60.0
 @documented
 @dataclass(frozen=True)
 class FilterTradeoffParams:
-    """Candidate demodulator low-pass filters of the site trade-off (``[analysis.site.tradeoff]``)."""
+    """Candidate demodulator low-pass filters of the site trade-off (``[site.tradeoff]``)."""
 
     kind: str = param("butter", "", 'Filter family of the candidates: "butter", "bessel" or "cheby1".')
     orders: tuple[int, ...] = param((1, 2, 3, 4), "-", "Filter orders tried (1-8).")

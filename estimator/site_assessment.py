@@ -36,7 +36,7 @@ from paramdoc import documented, param
 @documented
 @dataclass(frozen=True)
 class SiteParams:
-    """Site assessment from recordings (``bench site``, ``[analysis.site]``)."""
+    """Site assessment from recordings (``bench site``, ``[site.analysis]``)."""
 
     f_min_hz: float = param(
         1.0, "Hz",
