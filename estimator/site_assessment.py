@@ -239,6 +239,8 @@ class BandClass:
         defined there (see ``defined``).
     defined : (nb,) bool array
         Whether any curve is defined at the band's centre (the curves span 1-80 Hz).
+    overall : str or None
+        The strictest curve not exceeded in any band where it is defined (None: not even the loosest).
     """
 
     centres_hz: np.ndarray
@@ -247,18 +249,7 @@ class BandClass:
     met: tuple[str | None, ...]
     defined: np.ndarray
 
-    def overall(self) -> str | None:
-        """The strictest curve met in every band where curves are defined (None: not even the loosest)."""
-        names = list(VC_CURVES)  # loosest first
-        loosest = None
-        for met, ok in zip(self.met, self.defined, strict=True):
-            if not ok:
-                continue
-            if met is None:
-                return None
-            i = names.index(met)
-            loosest = i if loosest is None else min(loosest, i)
-        return None if loosest is None else names[loosest]
+    overall: str | None = None
 
 
 def vc_class_per_band(f_hz, psd_translations, centres_hz, axes=("a_x", "a_y", "a_z")) -> BandClass:
@@ -274,6 +265,11 @@ def vc_class_per_band(f_hz, psd_translations, centres_hz, axes=("a_x", "a_y", "a
     worst = v[worst_i, np.arange(c.size)]
     met: list[str | None] = []
     defined = np.zeros(c.size, dtype=bool)
+    overall = None
+    for name, curve in VC_CURVES.items():  # loosest first
+        inside = (c >= curve.f_min_hz) & (c <= curve.f_max_hz)
+        if inside.any() and np.all(worst[inside] <= vc_velocity_rms(name, c[inside])):
+            overall = name
     for b, fc in enumerate(c):
         best = None
         for name, curve in VC_CURVES.items():  # loosest first: the last one met is the strictest
@@ -284,7 +280,7 @@ def vc_class_per_band(f_hz, psd_translations, centres_hz, axes=("a_x", "a_y", "a
                 best = name
         met.append(best)
     return BandClass(centres_hz=c, velocity_rms_m_s=worst, worst_direction=tuple(axes[i] for i in worst_i),
-                     met=tuple(met), defined=defined)
+                     met=tuple(met), defined=defined, overall=overall)
 
 
 # ---------------------------------------------------------------------------------------------- over time

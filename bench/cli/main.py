@@ -111,9 +111,11 @@ def _register_commands() -> None:
     zenoh installed: run, they say what to install)."""
     from bench.cli.lab import register as register_lab
     from bench.cli.nodes import register as register_nodes
+    from bench.cli.site import register as register_site
 
     register_lab(cli)
     register_nodes(cli)
+    register_site(cli)
 
 
 _register_commands()

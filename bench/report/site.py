@@ -213,7 +213,7 @@ def assess_site(spec: SiteSpectrum, ctx: SiteContext, *, limit_g_h: float | None
         "outside_bands_rad2": budget.outside_rad2,
     }
     out["vc_class"] = {
-        "overall": vc.overall(),
+        "overall": vc.overall,
         "per_band": [{"centre_hz": float(c), "velocity_rms_m_s": float(v), "direction": d, "met": m}
                      for c, v, d, m, ok in zip(vc.centres_hz, vc.velocity_rms_m_s, vc.worst_direction, vc.met,
                                                vc.defined, strict=True) if ok],
