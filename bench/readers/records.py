@@ -74,6 +74,7 @@ class Record(ABC):
     def chunks(self, size: int) -> Iterator[np.ndarray]:
         """Yield (n_channels, k) float64 blocks, k <= ``size``, in time order, covering the record."""
 
+    @abstractmethod
     def close(self) -> None:
         """Release the file."""
 

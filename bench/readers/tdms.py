@@ -40,7 +40,7 @@ class TdmsRecord(Record):
             raise RecordError(f"{path}: channel {bad!r}: length differs from channel {names[0]!r} "
                               f"({sorted(lengths)} samples)")
         rates = []
-        for n, c in zip(names, chans, strict=True):
+        for c in chans:
             inc = c.properties.get("wf_increment")
             rates.append(None if inc is None else 1.0 / float(inc) if float(inc) > 0 else float("nan"))
         known = [r for r in rates if r is not None]
