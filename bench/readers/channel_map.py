@@ -152,7 +152,7 @@ def _direction(where: str, value: Any) -> np.ndarray:
         sign = -1.0 if s.startswith("-") else 1.0
         axis = s.lstrip("+-")
         if axis not in _AXES:
-            raise ChannelMapError(f"{where}: direction must be x, y, z (optionally signed) or [nx, ny, nz], "
+            raise ChannelMapError(f"{where}: must be x, y, z (optionally signed) or [nx, ny, nz], "
                                   f"got {value!r}")
         return sign * np.array(_AXES[axis])
     v = _vec3(where, value)

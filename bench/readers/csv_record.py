@@ -111,6 +111,9 @@ class CsvRecord(Record):
                 index += a.shape[0]
                 yield a.T
 
+    def close(self) -> None:
+        """Nothing to release: :meth:`chunks` opens and closes the file itself."""
+
 
 def _float(path: Path, lineno: int, name: str, text: str) -> float:
     try:

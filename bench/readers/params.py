@@ -16,7 +16,9 @@ class ClipParams:
     known full scale (the map's ``full_scale_v``, or 1.0 for audio) is clipped where it reaches
     ``full_scale_fraction`` of it for ``run_samples`` samples in a row; otherwise where ``min_runs``
     separate runs of ``run_samples`` identical samples sit at the record's largest |value| (a sine's
-    quantised crest repeats too, but at the rail only a clipped signal returns again and again).
+    quantised crest repeats too, but at the rail only a clipped signal returns again and again). Limit of
+    that heuristic: a steady pure tone recorded with few bits repeats the same crest code every period and
+    is reported as clipped; give the channel's full_scale_v to make the check exact.
     """
 
     run_samples: int = param(3, "samples", "Length of a flat top that counts as clipped (>= 2).")
