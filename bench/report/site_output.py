@@ -23,22 +23,20 @@ import numpy as np  # noqa: E402
 from estimator.vibration_criteria import VC_CURVES, vc_velocity_rms  # noqa: E402
 from meter.modal import CASING_AXES  # noqa: E402
 
-FIGURES = ("budget.png", "vc_class.png", "tradeoff.png", "over_time.png")
-
-
 def _budget_png(path: Path, a: dict[str, Any]) -> None:
     res = a["_plot"]["result"]
     from scipy.integrate import cumulative_trapezoid
 
-    g = res.f_hz
-    cum = cumulative_trapezoid(res.density_rad2_per_hz, g, axis=1, initial=0.0)
+    cum = cumulative_trapezoid(res.density_rad2_per_hz, res.f_hz, axis=1, initial=0.0)
+    # the fine integration grid has ~10^5 points; a cumulative curve is smooth enough for 2000 on a log axis
+    g = np.geomspace(max(res.f_hz[0], res.f_hz[1]), res.f_hz[-1], 2000)
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, name in enumerate(CASING_AXES):
         if cum[i, -1] > 0:
-            ax.semilogx(g[1:], cum[i, 1:], label=name)
-    ax.semilogx(g[1:], res.cumulative_rad2[1:], "k", lw=2, label="total (with cross terms)")
+            ax.semilogx(g, np.interp(g, res.f_hz, cum[i]), label=name)
+    ax.semilogx(g, np.interp(g, res.f_hz, res.cumulative_rad2), "k", lw=2, label="total (with cross terms)")
     b = a["_plot"]["budget"]
-    ax.step(b.edges_hz[1:], b.cumulative_rad2 + np.interp(b.edges_hz[0], g, res.cumulative_rad2), "k:",
+    ax.step(b.edges_hz[1:], b.cumulative_rad2 + np.interp(b.edges_hz[0], res.f_hz, res.cumulative_rad2), "k:",
             where="pre", label="per 1/3 octave")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("cumulative variance of Delta-phi [rad^2]")
