@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.readers.records import Record, RecordError
+from bench.readers.record_base import Record, RecordError
 
 #: Unit of audio samples: fraction of the recorder's full scale.
 FULL_SCALE_UNIT = "FS"

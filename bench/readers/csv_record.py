@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.readers.records import Record, RecordError
+from bench.readers.record_base import Record, RecordError
 
 TIME_COLUMN = "time_s"
 #: A time stamp may deviate from the uniform grid by this fraction of a sample step (text rounding).

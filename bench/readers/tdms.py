@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.readers.records import Record, RecordError
+from bench.readers.record_base import Record, RecordError
 
 
 class TdmsRecord(Record):

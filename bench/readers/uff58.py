@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.readers.records import Record, RecordError, uniform_rate
+from bench.readers.record_base import Record, RecordError, uniform_rate
 
 _TIME_RESPONSE = 1
 _TIME_ABSCISSA = 17
