@@ -48,7 +48,8 @@ class StreamingResampler:
         if not (up >= 1 and down >= 1 and np.gcd(up, down) == 1):
             raise ValueError(f"up and down must be coprime positive integers, got {up}, {down}")
         self.up, self.down = int(up), int(down)
-        h = resample_filter(up, down)
+        self._identity = self.up == self.down == 1  # resample_poly returns a copy then
+        h = resample_filter(up, down) if not self._identity else np.ones(1)
         half_len = (h.size - 1) // 2
         pre = down - half_len % down
         self._remove = (half_len + pre) // down  # r: outputs scipy drops at the start
@@ -81,6 +82,9 @@ class StreamingResampler:
         x = np.asarray(block, dtype=float)
         if x.ndim != 2 or x.shape[0] != self._buf.shape[0]:
             raise ValueError(f"block must have shape ({self._buf.shape[0]}, n), got {x.shape}")
+        if self._identity:
+            self._n_in += x.shape[1]
+            return x.copy()
         self._buf = np.concatenate([self._buf, x], axis=1)
         self._n_in += x.shape[1]
         # output m needs inputs up to n <= (m + r) down / up
@@ -89,6 +93,9 @@ class StreamingResampler:
 
     def flush(self) -> np.ndarray:
         """The remaining outputs, up to scipy's length ceil(n_in up / down), with zeros past the end."""
+        if self._identity:
+            self._done = True
+            return np.zeros((self._buf.shape[0], 0))
         n_out = -(-self._n_in * self.up // self.down)
         last_input = ((n_out - 1 + self._remove) * self.down) // self.up + 1
         pad = max(last_input - self._n_in, 0)

@@ -12,6 +12,7 @@ checks run before anything is written.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import click
@@ -33,7 +34,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
 @click.option("--map", "map_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
               default=None, help="Channel map (TOML) of the recordings: directions, sensitivities, positions.")
 @click.option("--psd", "psd_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
-              default=None, help="A six-direction PSD file (CSV, docs/psd-format.md) instead of recordings.")
+              default=None, help="A six-direction PSD file instead of recordings: CSV (docs/psd-format.md) or UFF 58 (function type 9).")
 @click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
               metavar="NAME", help=f"A vibration criterion curve instead of recordings: {', '.join(vc_names())}.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("site-out"),
@@ -76,8 +77,14 @@ def site(records: tuple[Path, ...], map_path: Path | None, psd_path: Path | None
                               ctx.site.min_record_s, ctx.site.f_max_hz)
         spec = measure_site(stream, ctx)
     elif psd_path is not None:
-        psd = read_psd_csv(psd_path)
+        if psd_path.suffix.lower() in (".uff", ".unv"):
+            from bench.readers.psd_uff import read_psd_uff
+
+            psd, missing = read_psd_uff(psd_path)
+        else:
+            psd, missing = read_psd_csv(psd_path), ()
         spec = psd_spectrum(psd.f_hz, psd.phi, f"psd: {psd_path}")
+        spec = replace(spec, notes=spec.notes + tuple(f"assumption: {a} = 0 (not in the PSD file)" for a in missing))
     else:
         f, phi = vc_psd6(vc_name, build(VcSpectrumParams, cfg["analysis"]["vc"], "analysis.vc"))
         spec = psd_spectrum(f, phi, f"vc: {vc_name}")

@@ -8,7 +8,7 @@ from estimator.resample import StreamingResampler, rational_ratio
 
 
 @pytest.mark.parametrize(("fs_in", "fs_out"), [(6000.0, 24000.0), (25600.0, 24000.0), (44100.0, 24000.0),
-                                               (48000.0, 24000.0)])
+                                               (48000.0, 24000.0), (24000.0, 24000.0)])
 @pytest.mark.parametrize("block", [240, 1000, 24000])
 def test_blocks_equal_resample_poly(fs_in, fs_out, block):
     up, down = rational_ratio(fs_in, fs_out)

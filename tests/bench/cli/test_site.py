@@ -171,3 +171,29 @@ def test_verify_closure_within_5_percent(tmp_path, capsys):
     assert v["background_rms_rad"] < 0.3 * v["delta_phi_rms_rad"]
     assert v["measured_over_predicted"] == pytest.approx(1.0, abs=0.05)
     assert "verify: measured rms delta-phi" in text
+
+
+def test_psd_as_uff58_equals_the_csv_form(tmp_path, capsys):
+    import pyuff
+
+    from bench.readers.psd_files import write_psd_csv
+
+    f = np.arange(1.0, 500.0, 0.5)
+    phi = np.zeros((6, f.size))
+    phi[1] = 1e-7 / (1 + (f / 50) ** 2)
+    phi[2] = 0.3e-7
+    write_psd_csv(tmp_path / "p.csv", f, phi)
+    sets = [pyuff.prepare_58(binary=0, id1=f"PSD {a}", id2="", id3="", id4="", id5="", func_type=9, rsp_node=1,
+                             rsp_dir=k + 1, ref_node=1, ref_dir=k + 1, abscissa_spec_data_type=18,
+                             abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12,
+                             ordinate_axis_units_lab="(m/s^2)^2/Hz", orddenom_spec_data_type=0,
+                             orddenom_axis_units_lab="", data=phi[k], x=f)
+            for k, a in ((1, "a_y"), (2, "a_z"))]
+    pyuff.UFF(str(tmp_path / "p.uff")).write_sets(sets, mode="overwrite")
+    assert _run(["--psd", tmp_path / "p.csv", "--out", tmp_path / "c"], capsys)[0] == 0
+    status, text, err = _run(["--psd", tmp_path / "p.uff", "--out", tmp_path / "u"], capsys)
+    assert status == 0, err
+    c = json.loads((tmp_path / "c" / "site.json").read_text())
+    u = json.loads((tmp_path / "u" / "site.json").read_text())
+    assert u["rms_phase_error_rad"] == pytest.approx(c["rms_phase_error_rad"], rel=1e-9)
+    assert "assumption: a_x = 0 (not in the PSD file)" in u["notes"]
