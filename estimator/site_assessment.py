@@ -32,6 +32,9 @@ from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
 from paramdoc import documented, param
 
+#: Fine-grid points folded onto the PSD bins at a time (bounds the operator's working memory to ~12 MB).
+GRID_CHUNK = 20000
+
 
 @documented
 @dataclass(frozen=True)
@@ -145,10 +148,12 @@ class Eq29Operator:
         tw[1:] += 0.5 * dg
         k0 = np.clip(np.searchsorted(f, g, side="right") - 1, 0, f.size - 2)
         frac = np.clip((g - f[k0]) / (f[k0 + 1] - f[k0]), 0.0, 1.0)
-        tt = np.einsum("im,jm->mij", t, np.conj(t)).reshape(g.size, 36) * (tw * gain)[:, None]
         k = np.zeros((f.size, 36), dtype=complex)
-        np.add.at(k, k0, tt * (1.0 - frac)[:, None])
-        np.add.at(k, k0 + 1, tt * frac[:, None])
+        for s in range(0, g.size, GRID_CHUNK):  # T T^H is 36 complex numbers per grid point: bound it
+            sl = slice(s, s + GRID_CHUNK)
+            tt = np.einsum("im,jm->mij", t[:, sl], np.conj(t[:, sl])).reshape(-1, 36) * (tw * gain)[sl, None]
+            np.add.at(k, k0[sl], tt * (1.0 - frac[sl])[:, None])
+            np.add.at(k, k0[sl] + 1, tt * frac[sl, None])
         self.kernel = k.reshape(f.size, 6, 6).transpose(1, 2, 0)  # (6, 6, nf)
 
     def variance(self, phi) -> float:
