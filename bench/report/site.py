@@ -200,9 +200,6 @@ def assess_site(spec: SiteSpectrum, ctx: SiteContext, *, limit_g_h: float | None
     }
     if full_scale_g_h is not None:
         out["rms_flow_error_percent_of_full_scale"] = 100.0 * flow_g_h / full_scale_g_h
-    if limit_g_h is not None:
-        out["limit_g_per_h"] = limit_g_h
-        out["pass"] = bool(flow_g_h <= limit_g_h)
     if spec.n_averages:
         out["recording"] = {"duration_s": spec.duration_s, "sample_rate_hz": spec.fs_hz,
                             "welch_averages": spec.n_averages, "files": list(spec.records)}
@@ -237,5 +234,11 @@ def assess_site(spec: SiteSpectrum, ctx: SiteContext, *, limit_g_h: float | None
             "flow_error_g_per_h": [_g_h(x / abs(s)) for x in w.sigma_rad],
             "start_s": w.start_s.tolist(),
         }
+    if limit_g_h is not None:
+        # sites are not stationary: with windows, the percentile of the windows must meet the limit too
+        out["limit_g_per_h"] = limit_g_h
+        p_key = next((k for k in out.get("over_time", {}) if k.endswith("_flow_error_g_per_h") and k[0] == "p"), None)
+        out["pass_whole_record"] = bool(flow_g_h <= limit_g_h)
+        out["pass"] = out["pass_whole_record"] and (p_key is None or out["over_time"][p_key] <= limit_g_h)
     out["_plot"] = {"result": res, "budget": budget, "vc": vc, "tradeoff": rows, "best": best, "spectrum": spec}
     return out

@@ -130,8 +130,12 @@ def summary_lines(a: dict[str, Any]) -> list[str]:
                      f"{v['delta_phi_rms_rad']:.4g}, background {v['background_rms_rad']:.4g}) vs predicted "
                      f"{a['rms_phase_error_rad']:.4g} rad: ratio {v['measured_over_predicted']:.4f}")
     if "pass" in a:
-        lines.append(f"{'PASS' if a['pass'] else 'FAIL'}: {a['rms_flow_error_g_per_h']:.4g} g/h against the "
-                     f"limit {a['limit_g_per_h']:g} g/h")
+        why = f"{a['rms_flow_error_g_per_h']:.4g} g/h over the whole record"
+        if "over_time" in a:
+            t = a["over_time"]
+            key = next(k for k in t if k.startswith("p") and k.endswith("_flow_error_g_per_h"))
+            why += f", {key.split('_')[0]} of the windows {t[key]:.4g} g/h"
+        lines.append(f"{'PASS' if a['pass'] else 'FAIL'}: {why}, against the limit {a['limit_g_per_h']:g} g/h")
     lines += [f"note: {n}" for n in a["notes"]]
     return lines
 

@@ -84,9 +84,12 @@ def test_error_over_time_windows(site, tmp_path, capsys):
     _, _, rec, cmap = site
     cfg = tmp_path / "c.toml"
     cfg.write_text("[site.analysis]\nwindow_s = 10.0\nwindows_from_s = 30.0\n")
-    assert _run([rec, "--map", cmap, "--out", tmp_path / "o", "--config", cfg], capsys)[0] == 0
+    assert _run([rec, "--map", cmap, "--out", tmp_path / "o", "--config", cfg, "--limit-g-h", "3.5"], capsys)[0] == 0
     a = json.loads((tmp_path / "o" / "site.json").read_text())
     t = a["over_time"]
+    # pass needs the whole record and the 95th percentile of the windows within the limit
+    assert a["pass_whole_record"] is (a["rms_flow_error_g_per_h"] <= 3.5)
+    assert a["pass"] is (a["pass_whole_record"] and t["p95_flow_error_g_per_h"] <= 3.5)
     assert t["windows"] == 4 and t["start_s"] == [0.0, 10.0, 20.0, 30.0]
     assert t["worst_flow_error_g_per_h"] == max(t["flow_error_g_per_h"])
     # a stationary record: each window near the whole record's error
