@@ -36,8 +36,8 @@ def _budget_png(path: Path, a: dict[str, Any]) -> None:
             ax.semilogx(g, np.interp(g, res.f_hz, cum[i]), label=name)
     ax.semilogx(g, np.interp(g, res.f_hz, res.cumulative_rad2), "k", lw=2, label="total (with cross terms)")
     b = a["_plot"]["budget"]
-    ax.step(b.edges_hz[1:], b.cumulative_rad2 + np.interp(b.edges_hz[0], res.f_hz, res.cumulative_rad2), "k:",
-            where="pre", label="per 1/3 octave")
+    ax.plot(b.edges_hz[1:], b.cumulative_rad2 + np.interp(b.edges_hz[0], res.f_hz, res.cumulative_rad2), "k.",
+            label="at the 1/3-octave upper edges")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("cumulative variance of Delta-phi [rad^2]")
     ax.set_title("Error budget (Eq. 29, full cross-spectrum)")
@@ -153,13 +153,20 @@ def _report_md(a: dict[str, Any], figures: list[str]) -> str:
     for k, c in enumerate(b["band_centres_hz"]):
         vals = [b["direction_variance_rad2"][ax][k] for ax in CASING_AXES]
         out.append(f"| {c:.4g} | " + " | ".join(f"{v:.3g}" for v in vals) + f" | {b['cross_variance_rad2'][k]:.3g} | "
-                   + str(vc.get(round(c, 6), "(no curve)")) + " |")
+                   + _met(vc, c) + " |")
     out += ["", "## Low-pass trade-off", "", "| kind | order | cut-off [Hz] | RMS flow error [g/h] | 10-90 % rise [s] |",
             "|---|---|---|---|---|"]
     out += [f"| {r['kind']} | {r['order']} | {r['cutoff_hz']:g} | {r['rms_flow_error_g_per_h']:.4g} | "
             f"{r['rise_time_10_90_s']:.3g} |" for r in a["lowpass_tradeoff"]]
     out += ["", *[f"![{f}]({f})" for f in figures], ""]
     return "\n".join(out)
+
+
+def _met(vc: dict[float, str | None], centre: float) -> str:
+    key = round(centre, 6)
+    if key not in vc:
+        return "(no curve defined)"
+    return vc[key] or "none of the curves defined here"
 
 
 def _json_ready(a: dict[str, Any]) -> dict[str, Any]:
