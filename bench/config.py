@@ -37,8 +37,10 @@ import tomlkit
 
 import paramdoc
 from bench.recording.params import RerunParams
+from bench.compare_params import DesignCheckParams
 from bench.experiment_params import ExperimentsParams
 from bench.transport.params import TransportParams
+from estimator.design_optimisation import OptimiseParams
 from estimator.identification import IdentificationParams
 from estimator.rms_error import PhaseErrorParams
 from estimator.transmissibility import FrequencyGridParams
@@ -74,7 +76,8 @@ class ConfigError(BadInput, ValueError):
 @dataclass(frozen=True)
 class AnalysisParams:
     """Model-side analysis of any meter model: transmissibility (Eq. 25-28, Fig. 5-6), the RMS phase error
-    of Eq. 29/33, the origin sweep of Fig. 11b and the vibration-criterion spectra.
+    of Eq. 29/33, the origin sweep of Fig. 11b, the vibration-criterion spectra and the design comparison
+    and optimisation (``bench compare``).
 
     SI units: m, s, kg/s; frequencies in Hz.
     """
@@ -83,6 +86,8 @@ class AnalysisParams:
     transmissibility: FrequencyGridParams = table(FrequencyGridParams)
     origin_sweep: OriginSweepParams = table(OriginSweepParams)
     vc: VcSpectrumParams = table(VcSpectrumParams)
+    optimise: OptimiseParams = table(OptimiseParams)
+    design_check: DesignCheckParams = table(DesignCheckParams)
 
 
 @documented

@@ -109,9 +109,11 @@ def model_error(model_name: str | None, config_path: Path | None, psd_path: Path
 def _register_commands() -> None:
     """Commands that live in their own modules: the lab campaign, the Zenoh nodes (listed even without
     zenoh installed: run, they say what to install)."""
+    from bench.cli.compare import register as register_compare
     from bench.cli.lab import register as register_lab
     from bench.cli.nodes import register as register_nodes
 
+    register_compare(cli)
     register_lab(cli)
     register_nodes(cli)
 
