@@ -11,6 +11,7 @@ order and types of a tube change with its geometry, so the objective is not smoo
 * no other mode lies within a distance of the drive frequency: min_i |f_i - f3| - d_min >= 0 (a mode
   next to f3 couples into the drive loop and into the demodulator's pass band).
 
+The evolution's best member is then polished by a local SLSQP search (kept only if feasible and better).
 The design evaluation is the caller's (a callable x -> :class:`DesignPoint`), so the optimiser is pure and
 testable on cheap objectives. Each x is evaluated once (cached): objective and constraints share it. A
 design that cannot be built (the callable raises ``ValueError``) is infeasible.
@@ -54,7 +55,7 @@ class OptimiseParams:
     population_size: int = param(8, "-", "differential_evolution popsize (members = this x number of parameters).")
     max_generations: int = param(25, "-", "differential_evolution maxiter.")
     tolerance: float = param(1e-3, "-", "differential_evolution tol (relative spread of the population's errors).")
-    polish: bool = param(True, "", "Polish the best member with a local constrained search (trust-constr).")
+    polish: bool = param(True, "", "Polish the best member with a local constrained search (SLSQP).")
     seed: int = param(11, "-", "Seed of the evolution.")
     active_fraction: float = param(
         0.01, "-",
@@ -234,13 +235,18 @@ def optimise_design(
     res = optimize.differential_evolution(
         objective, b, constraints=(optimize.NonlinearConstraint(slacks, 0.0, np.inf),),
         popsize=params.population_size, maxiter=params.max_generations, tol=params.tolerance,
-        seed=params.seed, polish=params.polish, x0=ref_x if inside and ref is not None else None,
+        seed=params.seed, polish=False, x0=ref_x if inside and ref is not None else None,
         updating="deferred", init="sobol",
     )
     x = np.asarray(res.x, dtype=float)
     best = point(x)
     if best is None:
         raise ValueError("the optimiser found no design that can be built within the bounds")
+    message = str(res.message)
+    if params.polish:
+        x, message = _polish(objective, slacks, x, b, message)
+        best = point(x)
+        assert best is not None
     s = constraint_slacks(best, params)
     active = tuple(n for n, v, sc in zip(CONSTRAINT_NAMES, s, _scales(params), strict=True)
                    if abs(v) <= params.active_fraction * sc)
@@ -249,5 +255,23 @@ def optimise_design(
         feasible=bool(np.all(s >= 0)), reference_x=ref_x, reference=ref,
         reference_slacks=None if ref is None else dict(zip(CONSTRAINT_NAMES, constraint_slacks(ref, params).tolist(),
                                                            strict=True)),
-        evaluations=len(cache), message=str(res.message), history=history,
+        evaluations=len(cache), message=message, history=history,
     )
+
+
+def _polish(objective, slacks, x: np.ndarray, bounds: np.ndarray, message: str) -> tuple[np.ndarray, str]:
+    """A local SLSQP search from the evolution's best member; kept only if it stays feasible and is better.
+
+    Done here rather than by differential_evolution's own polish: a local step may land on a design that
+    cannot be built (objective inf), which scipy's trust-constr polish does not survive.
+    """
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):
+            loc = optimize.minimize(objective, x, method="SLSQP", bounds=bounds,
+                                    constraints=({"type": "ineq", "fun": slacks},))
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return x, message + "; polish failed"
+    xp = np.clip(np.asarray(loc.x, dtype=float), bounds[:, 0], bounds[:, 1])
+    if np.all(np.isfinite(xp)) and np.all(slacks(xp) >= 0) and objective(xp) < objective(x):
+        return xp, message + "; polished (SLSQP)"
+    return x, message + "; polish kept the evolution's best"

@@ -1,0 +1,147 @@
+"""``bench compare`` end to end: paper vs FEM against the model commands, design differences, --optimise,
+and bad input (one line, exit 2, nothing written)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from bench.cli.main import main
+from bench.readers.psd_files import write_psd_csv
+from estimator.design_metrics import step_response_time_s
+from meter.lowpass import LowPassParams
+
+
+def _toml(path, text):
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.fixture
+def designs(tmp_path):
+    return (_toml(tmp_path / "paper.toml", '[model]\nname = "paper"\n'),
+            _toml(tmp_path / "fem.toml", '[model]\nname = "fem"\n'))
+
+
+def _json_of(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_paper_vs_fem_on_vc_c_matches_model_commands(tmp_path, designs, capsys):
+    out = tmp_path / "out"
+    assert main(["compare", *designs, "--vc", "VC-C", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "vc:VC-C: lowest flow error: paper" in printed
+    data = json.loads((out / "compare.json").read_text())
+    assert [d["design"] for d in data["designs"]] == ["paper", "fem"]
+    for d in data["designs"]:
+        name = d["nominal"]["model"]
+        modes = _json_of(capsys, ["model", "modes", "--model", name, "--json"])["modes"]
+        got = d["nominal"]["modes"]
+        assert [m["type"] for m in got] == [m["type"] for m in modes]
+        np.testing.assert_allclose([m["frequency_hz"] for m in got], [m["frequency_hz"] for m in modes], atol=5e-5)
+        err = _json_of(capsys, ["model", "error", "--model", name, "--vc", "VC-C", "--json"])
+        row = d["nominal"]["disturbances"][0]
+        assert d["nominal"]["sensitivity_rad_s_per_kg"] == pytest.approx(err["sensitivity_rad_s_per_kg"], rel=1e-12)
+        assert row["rms_phase_error_rad"] == pytest.approx(err["rms_phase_error_rad"], rel=1e-12)
+        assert row["rms_flow_error_g_per_h"] == pytest.approx(err["rms_flow_error_g_per_h"], rel=1e-12)
+        assert abs(row["one_dof_relative_error"]) < 0.1
+    assert data["decision"][0]["best_design"] == "paper"
+    report = (out / "report.md").read_text()
+    assert "The flow error decides, not the phase error" in report and "1-D" in report
+    assert (out / "transmissibility.png").stat().st_size > 20_000
+
+
+def test_designs_differing_in_filter_as_built_and_geometry(tmp_path, capsys):
+    base = _toml(tmp_path / "base.toml", '[model]\nname = "fem"\n')
+    other = _toml(tmp_path / "other.toml", '[model]\nname = "fem"\n[fem.geometry]\nheight_m = 0.018\n'
+                  '[meter.lowpass]\norder = 2\ncutoff_hz = 3.0\n[meter.as_built]\nsensor_gain_mismatch = 0.05\n')
+    psd = tmp_path / "site.csv"
+    f = np.linspace(1.0, 700.0, 1400)
+    phi = np.zeros((6, f.size))
+    phi[1] = 1e-7 * (1 + f / 50.0)
+    phi[3] = 1e-4
+    write_psd_csv(psd, f, phi)
+    out = tmp_path / "out"
+    assert main(["compare", base, other, "--site", str(psd), "--vc", "VC-B", "--out", str(out)]) == 0
+    capsys.readouterr()
+    a, b = json.loads((out / "compare.json").read_text())["designs"]
+    assert [r["disturbance"] for r in a["nominal"]["disturbances"]] == ["psd:site.csv", "vc:VC-B"]
+    assert a["nominal"]["lowpass_response_time_10_90_s"] == pytest.approx(step_response_time_s(LowPassParams(), 24000.0))
+    assert b["nominal"]["lowpass_response_time_10_90_s"] == pytest.approx(
+        step_response_time_s(LowPassParams(order=2, cutoff_hz=3.0), 24000.0))
+    # A taller window: lower frequencies, larger S.
+    assert b["nominal"]["drive_frequency_hz"] < a["nominal"]["drive_frequency_hz"]
+    assert abs(b["nominal"]["sensitivity_rad_s_per_kg"]) > abs(a["nominal"]["sensitivity_rad_s_per_kg"])
+    # The site has rotations: the rotation's share shows up.
+    assert a["nominal"]["disturbances"][0]["variance_share"]["alpha_Rx"] > 0
+
+
+def test_optimise_small_run(tmp_path, capsys):
+    """The wiring of --optimise on a few generations: the optimum is no worse than the base, the reported
+    constraint state follows the slacks, the time-domain check closes on Eq. 29."""
+    cfg = _toml(tmp_path / "small.toml", "[analysis.optimise]\npopulation_size = 3\nmax_generations = 2\npolish = false\n"
+                "[analysis.design_check]\nduration_s = 20.0\n")
+    out = tmp_path / "opt"
+    assert main(["compare", cfg, "--optimise", "geometry.height_m=0.013:0.017", "--optimise",
+                 "geometry.width_m=0.045:0.05", "--vc", "VC-C", "--out", str(out)]) == 0
+    assert "time-domain check optimum" in capsys.readouterr().out
+    data = json.loads((out / "optimise.json").read_text())
+    opt, base = data["optimum"], data["base"]
+    assert opt["rms_flow_error_g_per_h"] <= base["rms_flow_error_g_per_h"]
+    assert opt["constraints_hold"] == all(v >= 0 for v in opt["constraint_slacks"].values())
+    for label in ("base", "optimum"):
+        chk = data["time_domain_check"][label]
+        assert chk["drive_locked"]
+        # 20 s with the 3rd-order 5 Hz low-pass: ~3.5 % standard deviation of the RMS; 4 sigma.
+        assert chk["measured_over_predicted"] == pytest.approx(1.0, abs=0.15)
+    assert (out / "optimum.toml").read_text().count("height_m") == 1
+    assert {p.name for p in out.iterdir()} == {"optimise.json", "report.md", "optimum.toml", "transmissibility.png"}
+
+
+@pytest.mark.parametrize("argv_tail,needle", [
+    (["ONE", "--vc", "VC-C"], "two or more CONFIG"),
+    (["ONE", "TWO"], "at least one disturbance"),
+    (["ONE", "TWO", "--vc", "VC-Q"], "VC-Q"),
+    (["ONE", "TWO", "--site", "REC.tdms"], "no reader"),
+    (["ONE", "TWO", "--site", "BAD.csv"], "BAD.csv"),
+    (["ONE", "BADCFG", "--vc", "VC-C"], "nonsense"),
+    (["--optimise", "geometry.height_m", "--vc", "VC-C"], "PARAM=LO:HI"),
+    (["--optimise", "geometry.nope=1:2", "--vc", "VC-C"], "no such [fem] parameter"),
+    (["--optimise", "geometry.height_m=0.02:0.01", "--vc", "VC-C"], "LO < HI"),
+    (["--optimise", "mesh.min_arc_elements=1:5", "--vc", "VC-C"], "not a real-valued"),
+    (["--optimise", "geometry.height_m=0.01:0.02", "--vc", "VC-C", "--vc", "VC-D"], "exactly one disturbance"),
+    (["ONE", "TWO", "--optimise", "geometry.height_m=0.01:0.02", "--vc", "VC-C"], "at most one CONFIG"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, argv_tail, needle):
+    files = {
+        "ONE": _toml(tmp_path / "one.toml", '[model]\nname = "paper"\n'),
+        "TWO": _toml(tmp_path / "two.toml", '[model]\nname = "fem"\n'),
+        "BADCFG": _toml(tmp_path / "bad.toml", "[nonsense]\nx = 1\n"),
+        "REC.tdms": _toml(tmp_path / "rec.tdms", "not a recording"),
+        "BAD.csv": _toml(tmp_path / "BAD.csv", "f_hz,a_x\n1,2\n"),
+    }
+    out = tmp_path / "out"
+    argv = ["compare", *[files.get(a, a) for a in argv_tail], "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("bench: error: ") and err.count("\n") == 1 and needle in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_optimise_two_geometry_parameters_on_vc_c(tmp_path, capsys):
+    """The issue's must-show: on VC-C with two geometry parameters the optimum's flow error is lower than the
+    default design's, the constraints hold, and the optimised instrument's measured RMS Delta-phi closes
+    on Eq. 29 (300 s record: ~1 % standard deviation)."""
+    out = tmp_path / "opt"
+    assert main(["compare", "--optimise", "geometry.height_m=0.012:0.02", "--optimise",
+                 "geometry.width_m=0.045:0.055", "--vc", "VC-C", "--out", str(out)]) == 0
+    data = json.loads((out / "optimise.json").read_text())
+    assert data["optimum"]["rms_flow_error_g_per_h"] < data["base"]["rms_flow_error_g_per_h"]
+    assert data["optimum"]["constraints_hold"]
+    assert all(v >= 0 for v in data["optimum"]["constraint_slacks"].values())
+    chk = data["time_domain_check"]["optimum"]
+    assert chk["measured_over_predicted"] == pytest.approx(1.0, abs=0.05)
+    assert data["time_domain_check"]["measured_error_reduction"] > 0
