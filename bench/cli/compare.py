@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from bench.config import ConfigError, load_config
+from bench.options import out_option
 from estimator.vibration_criteria import vc_names
 
 
@@ -30,17 +31,16 @@ def _check_configs(ctx: click.Context, param: click.Parameter, value: tuple[Path
                 type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path))
 @click.option("--site", "site_paths", multiple=True, metavar="RECORD",
               type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
-              help="A site's six-direction casing-acceleration PSD (CSV, docs/psd-format.md); repeatable.")
-@click.option("--vc", "vc_list", multiple=True, metavar="NAME",
-              type=click.Choice(vc_names(), case_sensitive=False),
-              help=f"A vibration criterion curve; repeatable: {', '.join(vc_names())}.")
+              help="A site's six-direction casing-acceleration PSD (CSV, docs/psd-format.md); repeatable, and with "
+                   "--vc: each is one disturbance of the comparison.")
+@click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
+              metavar="NAME", help=f"A vibration criterion curve: {', '.join(vc_names())}.")
 @click.option("--optimise", "ranges", multiple=True, metavar="PARAM=LO:HI",
               help="Minimise the RMS flow error over this [fem] parameter in [LO, HI] (SI; repeatable), "
                    "e.g. geometry.height_m=0.012:0.02. Takes at most one CONFIG (the base design) and one "
                    "disturbance; constraints in [analysis.optimise].")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("compare"),
-              show_default=True, help="Folder for compare.json (optimise.json), report.md and the PNG.")
-def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_list: tuple[str, ...],
+@out_option("Folder for compare.json (optimise.json), report.md and the PNG.", default=Path("compare"))
+def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_name: str | None,
                     ranges: tuple[str, ...], out_dir: Path) -> None:
     """Compare two or more meter designs (config files) on the same disturbances: modes, S, RMS phase and
     flow error (Eq. 29) with the 1-D reduction beside them, the low-pass's response time, overlaid
@@ -58,6 +58,7 @@ def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_
         write_files,
     )
 
+    vc_list = [] if vc_name is None else [vc_name]
     if not site_paths and not vc_list:
         raise click.UsageError("give at least one disturbance: --site RECORD or --vc NAME")
     if ranges:

@@ -111,7 +111,7 @@ def test_optimise_small_run(tmp_path, capsys):
     (["--optimise", "geometry.nope=1:2", "--vc", "VC-C"], "no such [fem] parameter"),
     (["--optimise", "geometry.height_m=0.02:0.01", "--vc", "VC-C"], "LO < HI"),
     (["--optimise", "mesh.min_arc_elements=1:5", "--vc", "VC-C"], "not a real-valued"),
-    (["--optimise", "geometry.height_m=0.01:0.02", "--vc", "VC-C", "--vc", "VC-D"], "exactly one disturbance"),
+    (["--optimise", "geometry.height_m=0.01:0.02", "--vc", "VC-C", "--site", "SITE.csv"], "exactly one disturbance"),
     (["ONE", "TWO", "--optimise", "geometry.height_m=0.01:0.02", "--vc", "VC-C"], "at most one CONFIG"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, argv_tail, needle):
@@ -121,6 +121,8 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, argv_tail, 
         "BADCFG": _toml(tmp_path / "bad.toml", "[nonsense]\nx = 1\n"),
         "REC.tdms": _toml(tmp_path / "rec.tdms", "not a recording"),
         "BAD.csv": _toml(tmp_path / "BAD.csv", "f_hz,a_x\n1,2\n"),
+        "SITE.csv": _toml(tmp_path / "site.csv", "f_hz,a_x,a_y,a_z,alpha_Rx,alpha_Ry,alpha_Rz\n1,0,1e-8,0,0,0,0\n"
+                                                 "2,0,1e-8,0,0,0,0\n"),
     }
     out = tmp_path / "out"
     argv = ["compare", *[files.get(a, a) for a in argv_tail], "--out", str(out)]
