@@ -133,7 +133,10 @@ def run_optimisation(base_config: Path | None, ranges: Sequence[ParamRange], dis
     over = {"model": {"name": "fem"}, **overrides_from_dotted(dict(zip(keys, result.x.tolist(), strict=True)))}
     base = load_design(base_config, {"model": {"name": "fem"}}, label="base")
     optimum = load_design(base_config, over, label="optimum")
-    compared = (evaluate_design(base, [disturbance]), evaluate_design(optimum, [disturbance]))
+    # No as-built column here: [meter.as_built] describes one built meter (Table 1's experiment
+    # frequencies), not a new geometry.
+    compared = (evaluate_design(base, [disturbance], as_built=False),
+                evaluate_design(optimum, [disturbance], as_built=False))
     check = build(DesignCheckParams, base_cfg["analysis"]["design_check"], "analysis.design_check")
     meter = base_cfg["meter"]
     args = (check, phase, lowpass, build(DriveParams, meter["drive"], "meter.drive"),

@@ -129,15 +129,15 @@ class DesignResult:
 
     design: Design
     nominal: DesignMetrics
-    as_built: DesignMetrics
+    as_built: DesignMetrics | None
 
 
-def evaluate_design(design: Design, disturbances: Sequence[Disturbance]) -> DesignResult:
-    """Nominal and as-built metrics of ``design`` on every disturbance."""
+def evaluate_design(design: Design, disturbances: Sequence[Disturbance], as_built: bool = True) -> DesignResult:
+    """Nominal (and, if ``as_built``, the built instrument's) metrics of ``design`` on every disturbance."""
     d = [(x.name, x.f_hz, x.phi) for x in disturbances]
     nominal = design_metrics(design.model, d, design.phase_error, design.lowpass)
-    built = design_metrics(design.as_built, d, design.phase_error, design.lowpass,
-                           sensitivity_rad_s_per_kg=nominal.sensitivity_rad_s_per_kg)
+    built = None if not as_built else design_metrics(
+        design.as_built, d, design.phase_error, design.lowpass, sensitivity_rad_s_per_kg=nominal.sensitivity_rad_s_per_kg)
     return DesignResult(design, nominal, built)
 
 
@@ -190,7 +190,8 @@ def comparison_json(results: Sequence[DesignResult]) -> dict[str, Any]:
             {"design": r.design.label, "lowpass": _lowpass_text(r.design.lowpass),
              "drive_amplitude_m": r.design.phase_error.drive_amplitude_m,
              "nominal": _metrics_json(r.nominal),
-             "as_built": {"hardware_model": r.design.cfg["meter"]["hardware_model"], **_metrics_json(r.as_built)}}
+             "as_built": None if r.as_built is None else {"hardware_model": r.design.cfg["meter"]["hardware_model"],
+                                                          **_metrics_json(r.as_built)}}
             for r in results
         ],
         "decision": decisions(results),
@@ -204,6 +205,7 @@ def _modes_text(m: DesignMetrics) -> str:
 
 def summary_lines(results: Sequence[DesignResult]) -> list[str]:
     """The table the command prints (also the head of report.md)."""
+    built = all(r.as_built is not None for r in results)
     lines = [f"{'design':<16} {'model':<6} {'f3 [Hz]':>8} {'S [rad s/kg]':>13} {'t10-90 [s]':>10}  modes [Hz] "
              "(c coriolis, i in-plane, a actuation)"]
     for r in results:
@@ -213,13 +215,17 @@ def summary_lines(results: Sequence[DesignResult]) -> list[str]:
     for k, dist in enumerate(results[0].nominal.disturbances):
         lines.append("")
         lines.append(f"disturbance {dist.name}")
-        lines.append(f"{'design':<16} {'sigma_dphi [rad]':>16} {'flow err [g/h]':>14} {'1-D sigma [rad]':>15} "
-                     f"{'1-D rel.':>8} {'as-built flow err [g/h]':>23}")
+        head = (f"{'design':<16} {'sigma_dphi [rad]':>16} {'flow err [g/h]':>14} {'1-D sigma [rad]':>15} "
+                f"{'1-D rel.':>8}")
+        lines.append(head + (f" {'as built on':>11} {'flow err [g/h]':>14}" if built else ""))
         for r in results:
-            d, b = r.nominal.disturbances[k], r.as_built.disturbances[k]
-            lines.append(f"{r.design.label:<16} {d.sigma_rad:>16.4e} {d.flow_error_kg_s * G_PER_H_PER_KG_S:>14.3f} "
-                         f"{d.one_dof_sigma_rad:>15.4e} {d.one_dof_relative_error:>+8.1%} "
-                         f"{b.flow_error_kg_s * G_PER_H_PER_KG_S:>23.3f}")
+            d = r.nominal.disturbances[k]
+            line = (f"{r.design.label:<16} {d.sigma_rad:>16.4e} {d.flow_error_kg_s * G_PER_H_PER_KG_S:>14.3f} "
+                    f"{d.one_dof_sigma_rad:>15.4e} {d.one_dof_relative_error:>+8.1%}")
+            if built:
+                b = r.as_built.disturbances[k]
+                line += f" {r.design.cfg['meter']['hardware_model']:>11} {b.flow_error_kg_s * G_PER_H_PER_KG_S:>14.3f}"
+            lines.append(line)
     lines.append("")
     for dec in decisions(results):
         line = f"{dec['disturbance']}: lowest flow error: {dec['best_design']}"
@@ -237,8 +243,10 @@ def report_md(results: Sequence[DesignResult], title: str = "Design comparison")
            "the design with the lowest phase error need not read the flow best.", "",
            "The 1-D reduction (Section 5.1) is the modal mass and stiffness of the first Coriolis mode, fed "
            "with a_y at the origin height where that mode's rotation term vanishes; its error is relative to "
-           "the full model. *As built* is the design's instrument: `[meter] hardware_model` with "
-           "`[meter.as_built]`, divided by the nominal S it is calibrated with.", ""]
+           "the full model. *As built* is the design's virtual instrument as the bench builds it: the model "
+           "`[meter] hardware_model` names (it may differ from the design's model) with `[meter.as_built]` "
+           "(natural frequencies, sensor gain mismatch, crosstalk), divided by the nominal S it is calibrated "
+           "with.", ""]
     for r in results:
         m, d = r.nominal, r.design
         out += [f"## {d.label}", "",
@@ -248,18 +256,30 @@ def report_md(results: Sequence[DesignResult], title: str = "Design comparison")
                 f"{m.response_time_s * 1e3:.1f} ms",
                 f"- 1-D reduction: modal mass {m.one_dof_mass_kg:.4g} kg, stiffness {m.one_dof_stiffness_n_m:.4g} N/m, "
                 f"a_y taken {m.one_dof_origin_z_m * 1e3:.2f} mm above the model's origin",
-                "", "| mode | f [Hz] | type | as built f [Hz] |", "|---:|---:|---|---:|"]
+                ]
+        b = r.as_built
+        if b is not None:
+            out += [f"- as built: on the {d.cfg['meter']['hardware_model']} model with `[meter.as_built]`", "",
+                    "| mode | f [Hz] | type | as built f [Hz] |", "|---:|---:|---|---:|"]
+        else:
+            out += ["", "| mode | f [Hz] | type |", "|---:|---:|---|"]
         for i, (f, t) in enumerate(zip(m.frequencies_hz, m.mode_types, strict=True)):
-            fb = r.as_built.frequencies_hz[i] if i < r.as_built.frequencies_hz.size else float("nan")
-            out.append(f"| {i + 1} | {f:.2f} | {t} | {fb:.2f} |")
-        out += ["", "| disturbance | sigma_dphi [rad] | flow error [g/h] | 1-D sigma_dphi [rad] | 1-D flow error "
-                "[g/h] | 1-D rel. error | as built sigma_dphi [rad] | as built flow error [g/h] |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|"]
-        for x, b in zip(m.disturbances, r.as_built.disturbances, strict=True):
-            out.append(f"| {x.name} | {x.sigma_rad:.4e} | {x.flow_error_kg_s * G_PER_H_PER_KG_S:.3f} | "
-                       f"{x.one_dof_sigma_rad:.4e} | {x.one_dof_flow_error_kg_s * G_PER_H_PER_KG_S:.3f} | "
-                       f"{x.one_dof_relative_error:+.1%} | {b.sigma_rad:.4e} | "
-                       f"{b.flow_error_kg_s * G_PER_H_PER_KG_S:.3f} |")
+            row = f"| {i + 1} | {f:.2f} | {t} |"
+            if b is not None:
+                row += f" {b.frequencies_hz[i]:.2f} |" if i < b.frequencies_hz.size else " |"
+            out.append(row)
+        head = ("| disturbance | sigma_dphi [rad] | flow error [g/h] | 1-D sigma_dphi [rad] | 1-D flow error [g/h] "
+                "| 1-D rel. error |")
+        out += ["", head + (" as built sigma_dphi [rad] | as built flow error [g/h] |" if b is not None else ""),
+                "|---|---:|---:|---:|---:|---:|" + ("---:|---:|" if b is not None else "")]
+        for k, x in enumerate(m.disturbances):
+            row = (f"| {x.name} | {x.sigma_rad:.4e} | {x.flow_error_kg_s * G_PER_H_PER_KG_S:.3f} | "
+                   f"{x.one_dof_sigma_rad:.4e} | {x.one_dof_flow_error_kg_s * G_PER_H_PER_KG_S:.3f} | "
+                   f"{x.one_dof_relative_error:+.1%} |")
+            if b is not None:
+                y = b.disturbances[k]
+                row += f" {y.sigma_rad:.4e} | {y.flow_error_kg_s * G_PER_H_PER_KG_S:.3f} |"
+            out.append(row)
         out.append("")
     out += ["## Decision", ""]
     for dec in decisions(results):
