@@ -147,3 +147,22 @@ def test_optimise_two_geometry_parameters_on_vc_c(tmp_path, capsys):
     chk = data["time_domain_check"]["optimum"]
     assert chk["measured_over_predicted"] == pytest.approx(1.0, abs=0.05)
     assert data["time_domain_check"]["measured_error_reduction"] > 0
+
+
+def test_origin_position_moves_the_1d_height_not_a_translation_only_error(tmp_path, capsys):
+    """Designs that differ only in the casing origin: a translation-only disturbance (VC curve) gives the same
+    Eq. 29, and the 1-D reduction's height above the origin moves by the shift. Same file names in two
+    folders get distinct labels."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = _toml(tmp_path / "a" / "d.toml", '[model]\nname = "fem"\n')
+    b = _toml(tmp_path / "b" / "d.toml", '[model]\nname = "fem"\n[fem]\norigin_m = [0.0, -0.026, -0.005]\n')
+    out = tmp_path / "out"
+    assert main(["compare", a, b, "--vc", "VC-B", "--out", str(out)]) == 0
+    capsys.readouterr()
+    da, db = json.loads((out / "compare.json").read_text())["designs"]
+    assert (da["design"], db["design"]) == ("a/d", "b/d")
+    ra, rb = da["nominal"]["disturbances"][0], db["nominal"]["disturbances"][0]
+    assert rb["rms_phase_error_rad"] == pytest.approx(ra["rms_phase_error_rad"], rel=1e-9)
+    assert db["nominal"]["one_dof"]["origin_height_m"] == pytest.approx(
+        da["nominal"]["one_dof"]["origin_height_m"] + 0.005, abs=1e-9)
