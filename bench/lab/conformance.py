@@ -211,6 +211,9 @@ def _malformed_inputs(ex: NodeExecutor, node: str, record) -> None:
         record("malformed_input", True, f"node {node} consumes no stream")
         return
     problems, refused = [], []
+    # A router enforcing the launcher's identities drops a foreign session's put before any node sees it:
+    # then there is no event to wait for, and the kit checks at once that nothing reached the node.
+    enforced = _router_access_control(ex) == "identities"
     connect = [ex.data_endpoint] if ex.data_endpoint else None  # where the node's inputs come from
     with open_session(ex.params, ex.bench, mode="client", connect=connect) as session:
         for s in inputs:
@@ -222,7 +225,8 @@ def _malformed_inputs(ex: NodeExecutor, node: str, record) -> None:
                 while not pub.matching_status.matching and time.monotonic() < deadline:
                     time.sleep(ex.params.match_poll_s)
                 pub.put(b"JUNK" + bytes(60))
-                while _counters(ex, node, key)[1] <= before[1] and time.monotonic() < deadline:
+                while (not enforced and _counters(ex, node, key)[1] <= before[1]
+                       and time.monotonic() < deadline):
                     time.sleep(ex.params.match_poll_s)
             finally:
                 pub.undeclare()
@@ -231,14 +235,28 @@ def _malformed_inputs(ex: NodeExecutor, node: str, record) -> None:
                 continue
             if received == before[0]:  # never reached the node: the bench's access control dropped it
                 refused.append(key)
+            elif enforced:
+                problems.append(f"a malformed block on {key} passed the router, which declares it enforces "
+                                "identities")
             else:
                 problems.append(f"a malformed block on {key} reached the node but was not counted as rejected")
     if keys.alive(ex.bench, node) not in ex.watcher.alive():
         problems.append(f"node {node} is gone after the malformed blocks")
     detail = f"rejected and counted on {', '.join(s.path for s in inputs if keys.stream(ex.bench, s.node, s.name) not in refused) or 'none'}"
     if refused:
-        detail += f"; refused by the bench's access control before the node: {', '.join(refused)}"
+        detail += (f"; refused by the bench's access control before the node"
+                   f"{' (the router enforces identities)' if enforced else ''}: {', '.join(refused)}")
     record("malformed_input", not problems, "; ".join(problems) or detail + "; node still up")
+
+
+def _router_access_control(ex: NodeExecutor) -> str:
+    """What the bench's router says it enforces (``"identities"``, ``"config"``, ``"none"``; ``"unknown"``
+    from a router that does not say, e.g. a third party's)."""
+    try:
+        status = get_status(ex.session, ex.bench, keys.ROUTER_NODE, timeout_s=ex.params.query_timeout_s)
+    except CommandError:
+        return "unknown"
+    return str(status.get("access_control", "unknown"))
 
 
 def _counters(ex: NodeExecutor, node: str, key: str) -> tuple[int, int]:

@@ -19,11 +19,21 @@ from bench.transport import keys
 from bench.transport.node import Node
 from bench.transport.session import (
     add_transport_arguments,
+    bench_zids,
     exposure_error,
     params_from_args,
     rendezvous_endpoint,
     session_config,
 )
+
+
+def access_control_kind(conf) -> str:
+    """What the router enforces, for its status (tools such as the conformance kit read it):
+    ``"identities"`` (the launcher's per-process zenoh ids, :func:`bench.transport.session.identity_acl`),
+    ``"config"`` (an access_control section of a zenoh config file, e.g. TLS roles) or ``"none"``."""
+    if conf.get_json("access_control/enabled") != "true":
+        return "none"
+    return "identities" if bench_zids() else "config"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -37,8 +47,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     params = params_from_args(args)
     listen = args.listen or [rendezvous_endpoint(params, args.bench)]
     try:
-        problem = exposure_error(session_config(params, args.bench, mode="router", connect=args.connect,
-                                                listen=listen, config_file=args.zenoh_config))
+        conf = session_config(params, args.bench, mode="router", connect=args.connect, listen=listen,
+                              config_file=args.zenoh_config)
+        problem = exposure_error(conf)
     except ValueError as exc:
         print(f"router: error: {exc}", file=sys.stderr)
         return 2
@@ -51,6 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         with Node(args.bench, keys.ROUTER_NODE, params, mode="router", connect=args.connect, listen=listen,
                   config_file=args.zenoh_config) as node:
             node.set_state("routing")
+            enforced = access_control_kind(conf)
+            node.status_fn = lambda: {"access_control": enforced}
             logging.getLogger(__name__).info("router of bench %r listening on %s", args.bench, ", ".join(listen))
             node.wait()
     except RuntimeError as exc:  # cannot listen (port taken) and the like: one line, exit 2
