@@ -39,7 +39,8 @@ import paramdoc
 from bench.recording.params import RerunParams
 from bench.experiment_params import ExperimentsParams
 from bench.transport.params import TransportParams
-from estimator.identification import IdentificationParams
+from estimator.mode_matching import MatchingParams
+from estimator.polymax import PolymaxParams
 from estimator.rms_error import PhaseErrorParams
 from estimator.transmissibility import FrequencyGridParams
 from estimator.vibration_criteria import VcSpectrumParams
@@ -88,11 +89,13 @@ class AnalysisParams:
 @documented
 @dataclass(frozen=True)
 class EstimatorParams:
-    """The signal-side estimators (Section 4.1): Welch spectra, transfer functions, resonance identification
-    (Table 1, "Experiment" column). The sample rate comes from the data."""
+    """The signal-side estimators (Section 4.1): Welch spectra and transfer functions, and Table 1's modal
+    identification (pLSCF with automatic pole selection, LSFD, classification and matching by type). The
+    sample rate comes from the data."""
 
     welch: WelchParams = table(WelchParams)
-    identification: IdentificationParams = table(IdentificationParams)
+    polymax: PolymaxParams = table(PolymaxParams)
+    matching: MatchingParams = table(MatchingParams)
 
 
 @documented

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from estimator.polymax import PolymaxPole
+from paramdoc import documented, param
 
 #: The default type blocks: (type, outputs, inputs).
 DEFAULT_TYPES: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
@@ -47,33 +48,26 @@ DEFAULT_TYPES: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = (
 )
 
 
+@documented
 @dataclass(frozen=True)
 class MatchingParams:
-    """Settings of the classification and matching.
+    """Settings of the classification of poles and their matching to the nominal modes (config
+    ``[estimator.matching]``). The type blocks ``types`` (name, outputs, inputs), tried in order, are
+    Section 3.3's (:data:`DEFAULT_TYPES`); they follow from the meter's physics, not from a test."""
 
-    Parameters
-    ----------
-    types : tuple of (str, tuple of str, tuple of str)
-        Mode types and their (outputs, inputs) blocks, in the order they are tried; default
-        :data:`DEFAULT_TYPES` (Section 3.3).
-    min_share : float
-        A pole is of the first type whose block's largest weighted residue reaches this fraction of
-        the pole's largest one [-]. Default 0.2.
-    min_significance : float
-        Residues smaller than this many standard errors count as zero [-]. Default 3.
-    min_local_share : float
-        Pairs where the mode's peak contribution is below this fraction of the modelled FRF at its
-        resonance count as zero [-]. Default 0.3.
-    max_relative_deviation : float
-        Largest relative difference between a matched pole and its nominal mode [-]. Default 0.25
-        (twice the campaign's +-12 % spread of the as-built frequencies).
-    """
-
+    min_share: float = param(
+        0.2, "-", "A pole is of the first type whose block's largest weighted residue reaches this fraction "
+        "of the pole's largest one.")
+    min_significance: float = param(3.0, "-", "Residues smaller than this many standard errors count as zero.")
+    min_local_share: float = param(
+        0.3, "-", "Pairs where the mode's peak contribution is below this fraction of the modelled FRF at "
+        "its resonance count as zero.")
+    max_relative_deviation: float = param(
+        0.4, "-", "Largest relative difference between a matched pole and its nominal mode: a plausibility "
+        "bound of the pairing by order within the type, not a search band. 0.4: the nominal model is "
+        "Table 1's model column, up to 15 % above the experiment column (mode 6: 274 / 238 Hz), and an "
+        "as-built instrument may lie 12 % below that (ln(274 / 209) = 0.27).")
     types: tuple[tuple[str, tuple[str, ...], tuple[str, ...]], ...] = field(default=DEFAULT_TYPES)
-    min_share: float = 0.2
-    min_significance: float = 3.0
-    min_local_share: float = 0.3
-    max_relative_deviation: float = 0.25
 
     def __post_init__(self) -> None:
         if not self.types or len({t[0] for t in self.types}) != len(self.types):

@@ -69,53 +69,36 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.lsfd import local_share, lsfd, refine_poles
+from paramdoc import documented, param
 
 #: Weights below this fraction of the largest one are raised to it (noise-free lines would otherwise
 #: get an infinite weight).
 SIGMA_FLOOR = 1e-9
 
 
+@documented
 @dataclass(frozen=True)
 class PolymaxParams:
-    """Settings of the pLSCF estimator, the stabilisation diagram and the pole selection.
+    """Settings of the pLSCF estimator, the stabilisation diagram and the pole selection (config
+    ``[estimator.polymax]``)."""
 
-    Parameters
-    ----------
-    max_order : int
-        Highest order p of the matrix denominator [-]; order p gives p n_in poles. Default 24.
-    frequency_tolerance : float
-        Stability in frequency: relative change of f_n from order p - 1 [-]. Default 0.01 (1 %).
-    damping_tolerance : float
-        Stability in damping: relative change of zeta [-]. Default 0.05 (5 %).
-    mac_min : float
-        Stability in vector: minimum MAC of the participation vectors [-]. Default 0.98.
-    min_stable_orders : int
-        A mode is a chain of fully stable poles over at least this many consecutive orders [-].
-        Default 6.
-    max_damping : float
-        Poles with zeta outside (0, max_damping) are not physical for this structure [-]. Default 0.1.
-    require_damping_stability : bool
-        Link poles into chains only when also stable in damping (classic "s" poles). Default False
-        (see the module docstring).
-    refine : bool
-        Refine the selected poles by the output-error fit of the modal model. Default True.
-    max_refinement_shift : float
-        Bound on the relative change of f_n by the refinement [-]. Default 0.005.
-    resolution_sigmas : float
-        Modes closer than this many times their summed frequency uncertainties are unresolved [-].
-        Default 3.
-    """
-
-    max_order: int = 24
-    frequency_tolerance: float = 0.01
-    damping_tolerance: float = 0.05
-    mac_min: float = 0.98
-    min_stable_orders: int = 6
-    max_damping: float = 0.1
-    require_damping_stability: bool = False
-    refine: bool = True
-    max_refinement_shift: float = 0.005
-    resolution_sigmas: float = 3.0
+    max_order: int = param(24, "-", "Highest order p of the matrix denominator; order p gives p n_in poles.")
+    frequency_tolerance: float = param(
+        0.01, "-", "Stability in frequency: relative change of f_n from order p - 1 (1 %).")
+    damping_tolerance: float = param(0.05, "-", "Stability in damping: relative change of zeta (5 %).")
+    mac_min: float = param(0.98, "-", "Stability in vector: minimum MAC of the participation vectors.")
+    min_stable_orders: int = param(
+        6, "-", "A mode is a chain of fully stable poles over at least this many consecutive orders.")
+    max_damping: float = param(0.1, "-", "Poles with zeta outside (0, max_damping) are not physical for this structure.")
+    require_damping_stability: bool = param(
+        False, "-", "Link poles into chains only when also stable in damping (classic \"s\" poles); false: "
+        "lightly damped modes' damping estimates scatter more than 5 % between orders while their frequency "
+        "is stable (see estimator/polymax.py).")
+    refine: bool = param(True, "-", "Refine the selected poles by the output-error fit of the modal model.")
+    max_refinement_shift: float = param(0.005, "-", "Bound on the relative change of f_n by the refinement.")
+    resolution_sigmas: float = param(
+        3.0, "-", "Modes closer than this many times their summed frequency uncertainties are unresolved "
+        "(reported as not identified, never as a neighbour's peak).")
 
     def __post_init__(self) -> None:
         if not (isinstance(self.max_order, int) and self.max_order >= 2):

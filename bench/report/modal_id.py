@@ -17,13 +17,6 @@ from estimator.polymax import PolymaxParams, PolymaxResult, polymax
 from meter.modal import CASING_AXES, ModalModel
 
 
-#: Matching settings of Table 1. The largest deviation of a matched pole from its nominal mode is 0.4,
-#: not the library's 0.25: the nominal model is Table 1's model column, up to 15 % above the experiment
-#: column (mode 6: 274 / 238 Hz), and an as-built instrument may lie 12 % below that (ln(274 / 209) =
-#: 0.27). It is a plausibility bound of the pairing by order within the type, not a search band.
-MATCHING = MatchingParams(max_relative_deviation=0.4)
-
-
 @dataclass(frozen=True)
 class ModalIdentification:
     """The modal estimator's outcome: the poles and diagram, their classes, one report per nominal mode."""
@@ -45,5 +38,5 @@ def identify_modes(frf: PeriodicFrf, nominal: ModalModel, band_hz: tuple[float, 
     """Identify the modes in ``frf`` (casing accelerations -> :data:`FRF_OUTPUTS`) within ``band_hz`` [Hz]."""
     result = polymax(frf.f_hz, frf.H, tuple(band_hz), params or PolymaxParams(), sigma=frf.sigma_noise)
     reports, classes = match_modes(result.poles, frf.u_rms, FRF_OUTPUTS, CASING_AXES, nominal_modes(nominal),
-                                   matching or MATCHING)
+                                   matching or MatchingParams())
     return ModalIdentification(result, classes, reports)

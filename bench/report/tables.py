@@ -16,6 +16,8 @@ import numpy as np
 from bench.runs.setup import LabSetup, RunResult
 from bench.config import build
 from bench.report.modal_id import ModalIdentification, identify_modes
+from estimator.mode_matching import MatchingParams
+from estimator.polymax import PolymaxParams
 from bench.runs.broadband import FRF_OUTPUTS
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from estimator.transmissibility import FrequencyGridParams
@@ -51,7 +53,10 @@ def broadband_identification(setup: LabSetup, broadband: RunResult) -> ModalIden
     frf = broadband.estimate.frf
     if frf is None:
         raise ValueError(f"run {broadband.spec.name} has no periodic FRF (Table 1 needs the broadband run)")
-    return identify_modes(frf, setup.nominal, setup.experiments.broadband.analysis_band_hz)
+    est = setup.cfg["estimator"]
+    return identify_modes(frf, setup.nominal, setup.experiments.broadband.analysis_band_hz,
+                          build(PolymaxParams, est["polymax"], "estimator.polymax"),
+                          build(MatchingParams, est["matching"], "estimator.matching"))
 
 
 def table1(setup: LabSetup, broadband: RunResult, ident: ModalIdentification | None = None) -> dict[str, Any]:

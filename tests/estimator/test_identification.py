@@ -25,7 +25,7 @@ ZETA = 0.002  # the bench's modal damping (model.paper.damping_ratio): 0.16 Hz h
 
 @pytest.fixture(scope="module")
 def params() -> IdentificationParams:
-    return build(IdentificationParams, load_config()["estimator"]["identification"], "estimator.identification")
+    return IdentificationParams()
 
 
 @pytest.fixture(scope="module")

@@ -109,7 +109,7 @@ def test_unresolved_pair_and_unclassified_poles_give_reasons():
 def test_deviation_bound():
     poles = (pole(42.2 * 1.4, "coriolis"), pole(183.0, "coriolis"), pole(500.0, "coriolis"))
     nominal = tuple(m for m in NOMINAL if m.mode_type == "coriolis")
-    reports, _ = match_modes(poles, U_RMS, OUTPUTS, INPUTS, nominal, MatchingParams())
+    reports, _ = match_modes(poles, U_RMS, OUTPUTS, INPUTS, nominal, MatchingParams(max_relative_deviation=0.25))
     assert [r.identified for r in reports] == [False, True, True]
     assert "nearest at 59.08 Hz" in reports[0].reason
 
