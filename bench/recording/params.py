@@ -91,6 +91,10 @@ class RerunParams:
         "Memory limit of the gRPC server buffer for late-joining viewers (served or spawned), Rerun syntax.",
     )
     spawn_timeout_s: float = param(10.0, "s", "How long to wait for a spawned viewer to accept connections.")
+    spawn_poll_s: float = param(0.05, "s", "How often to poll a spawned viewer's port.")
+    spawn_settle_s: float = param(
+        0.5, "s", "How long a spawned viewer must stay alive after opening its port to count as up (a viewer "
+        "that cannot open a window opens its port, then dies).")
     flush_timeout_s: float = param(10.0, "s", "How long closing the recorder waits for the sinks to take all data.")
 
     def __post_init__(self) -> None:
@@ -103,7 +107,8 @@ class RerunParams:
         if not isinstance(self.record_raw, bool):
             raise ValueError(f"record_raw must be a bool, got {self.record_raw!r}")
         for name in ("pose_rate_hz", "pose_exaggeration", "spectrum_f_min_hz", "spectrum_decade_width_db",
-                     "spectrum_dynamic_range_db", "coherence_height_db", "spawn_timeout_s", "flush_timeout_s"):
+                     "spectrum_dynamic_range_db", "coherence_height_db", "spawn_timeout_s", "spawn_poll_s", "spawn_settle_s",
+                     "flush_timeout_s"):
             _check_positive(name, getattr(self, name))
         if not (np.isfinite(self.time_window_s) and self.time_window_s >= 0):
             raise ValueError(f"time_window_s must be >= 0, got {self.time_window_s!r}")

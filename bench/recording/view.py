@@ -38,10 +38,6 @@ from bench.recording.params import LIVE_MODES, URL_SCHEMES, RerunParams, _check_
 TIME_GRID_TOL_SAMPLES = 1e-6
 #: Pose times within this fraction of a pose interval of a bin edge count as on the edge [-].
 POSE_BIN_TOL = 1e-9
-#: How often to poll a spawned viewer's port [s].
-SPAWN_POLL_S = 0.05
-#: How long a spawned viewer must stay alive after opening its port to count as up [s].
-SPAWN_SETTLE_S = 0.5
 #: Rerun's gRPC port when a URL names none.
 DEFAULT_GRPC_PORT = 9876
 SPECTRUM_KINDS = ("psd", "tf_mag", "coherence")
@@ -348,7 +344,7 @@ class RerunRecorder:
         url = f"rerun+http://{_host(p.bind_ip)}:{p.port}/proxy"
         if not _port_open(p.bind_ip, p.port):
             self.viewer_process = self._spawn_viewer()
-            if not _wait_port(p.bind_ip, p.port, p.spawn_timeout_s, self.viewer_process):
+            if not _wait_port(p.bind_ip, p.port, p, self.viewer_process):
                 if self.viewer_process.poll() is None:  # started here, useless: stop it
                     self.viewer_process.terminate()
                     self.viewer_process.wait(p.spawn_timeout_s)
@@ -761,14 +757,14 @@ def _port_open(ip: str, port: int) -> bool:
         return False
 
 
-def _wait_port(ip: str, port: int, timeout_s: float, proc: subprocess.Popen[bytes]) -> bool:
-    deadline = time.monotonic() + timeout_s
+def _wait_port(ip: str, port: int, p: RerunParams, proc: subprocess.Popen[bytes]) -> bool:
+    deadline = time.monotonic() + p.spawn_timeout_s
     while time.monotonic() < deadline:
         if _port_open(ip, port):
             # The viewer opens its port before its window: one that cannot open a window dies just after.
-            time.sleep(SPAWN_SETTLE_S)
+            time.sleep(p.spawn_settle_s)
             return proc.poll() is None
         if proc.poll() is not None:
             return False
-        time.sleep(SPAWN_POLL_S)
+        time.sleep(p.spawn_poll_s)
     return False
