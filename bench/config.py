@@ -37,10 +37,13 @@ import tomlkit
 
 import paramdoc
 from bench.recording.params import RerunParams
+from bench.compare_params import DesignCheckParams
 from bench.experiment_params import ExperimentsParams
 from bench.site_params import SiteSectionParams
 from bench.transport.params import TransportParams
-from estimator.identification import IdentificationParams
+from estimator.design_optimisation import OptimiseParams
+from estimator.mode_matching import MatchingParams
+from estimator.polymax import PolymaxParams
 from estimator.rms_error import PhaseErrorParams
 from estimator.transmissibility import FrequencyGridParams
 from estimator.vibration_criteria import VcSpectrumParams
@@ -75,7 +78,8 @@ class ConfigError(BadInput, ValueError):
 @dataclass(frozen=True)
 class AnalysisParams:
     """Model-side analysis of any meter model: transmissibility (Eq. 25-28, Fig. 5-6), the RMS phase error
-    of Eq. 29/33, the origin sweep of Fig. 11b and the vibration-criterion spectra.
+    of Eq. 29/33, the origin sweep of Fig. 11b, the vibration-criterion spectra and the design comparison
+    and optimisation (``bench compare``).
 
     SI units: m, s, kg/s; frequencies in Hz.
     """
@@ -84,16 +88,20 @@ class AnalysisParams:
     transmissibility: FrequencyGridParams = table(FrequencyGridParams)
     origin_sweep: OriginSweepParams = table(OriginSweepParams)
     vc: VcSpectrumParams = table(VcSpectrumParams)
+    optimise: OptimiseParams = table(OptimiseParams)
+    design_check: DesignCheckParams = table(DesignCheckParams)
 
 
 @documented
 @dataclass(frozen=True)
 class EstimatorParams:
-    """The signal-side estimators (Section 4.1): Welch spectra, transfer functions, resonance identification
-    (Table 1, "Experiment" column). The sample rate comes from the data."""
+    """The signal-side estimators (Section 4.1): Welch spectra and transfer functions, and Table 1's modal
+    identification (pLSCF with automatic pole selection, LSFD, classification and matching by type). The
+    sample rate comes from the data."""
 
     welch: WelchParams = table(WelchParams)
-    identification: IdentificationParams = table(IdentificationParams)
+    polymax: PolymaxParams = table(PolymaxParams)
+    matching: MatchingParams = table(MatchingParams)
 
 
 @documented
