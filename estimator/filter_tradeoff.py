@@ -6,9 +6,9 @@ flow reading slower. For every (order, cut-off) of :class:`FilterTradeoffParams`
 * Eq. 29 with the site's full cross-spectrum, the same fine grid and interpolation as
   :func:`estimator.rms_error.rms_phase_error`, with T(g) Phi(g) T(g)^H computed once on the union of the
   filters' grids and only the demodulation weight W(g) changing between filters;
-* the 10-90 % step-response time of the digital filter the instrument runs
-  (:func:`meter.lowpass.design_sos` at the demodulator's sample rate): a step of the true flow reaches the
-  reading through L, so this is the meter's response time.
+* the 10-90 % step-response time of the digital filter the instrument runs at the demodulator's sample
+  rate (:func:`estimator.design_metrics.step_response_time_s`, shared with ``bench compare``): a step of
+  the true flow reaches the reading through L, so this is the meter's response time.
 
 :func:`best_filter` names the filter with the lowest RMS flow error whose response time does not exceed a
 limit.
@@ -19,18 +19,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 from scipy.integrate import trapezoid
 
+from estimator.design_metrics import step_response_time_s
 from estimator.rms_error import PhaseErrorParams, integration_grid
 from estimator.transmissibility import CasingTransfer, demodulation_weight, drive_frequency_hz
-from meter.lowpass import FILTER_KINDS, LowPassParams, design_sos
+from meter.lowpass import FILTER_KINDS, LowPassParams
 from meter.modal import ModalModel
 from paramdoc import documented, param
-
-#: Length of the simulated step, in time constants 1 / (2 pi f_c): enough for every kind and order 1-8.
-STEP_LENGTH_TIME_CONSTANTS = 60.0
-
 
 @documented
 @dataclass(frozen=True)
@@ -59,26 +55,6 @@ class FilterTradeoffParams:
         """Every (order, cut-off) as a :class:`meter.lowpass.LowPassParams`."""
         return [LowPassParams(kind=self.kind, order=o, cutoff_hz=c, ripple_db=self.ripple_db)
                 for o in self.orders for c in self.cutoffs_hz]
-
-
-def step_response_time(lowpass: LowPassParams, fs_hz: float) -> float:
-    """10-90 % rise time [s] of the digital low-pass's unit-step response at ``fs_hz`` [Hz].
-
-    The levels are 10 % and 90 % of the final value (the DC gain; below 1 for an even-order Chebyshev);
-    each crossing is interpolated linearly between samples.
-    """
-    sos = design_sos(lowpass, fs_hz)
-    n = int(np.ceil(STEP_LENGTH_TIME_CONSTANTS / (2 * np.pi * lowpass.cutoff_hz) * fs_hz)) + 2
-    y = signal.sosfilt(sos, np.ones(n))
-    final = float(np.real(signal.sosfreqz(sos, worN=[0.0], fs=fs_hz)[1][0]))
-
-    def crossing(level: float) -> float:
-        k = int(np.argmax(y >= level * final))
-        if k == 0:
-            return 0.0
-        return (k - 1 + (level * final - y[k - 1]) / (y[k] - y[k - 1])) / fs_hz
-
-    return crossing(0.9) - crossing(0.1)
 
 
 @dataclass(frozen=True)
@@ -154,7 +130,7 @@ def filter_tradeoff(
         s = float(sensitivity_rad_s_per_kg)
         rows.append(TradeoffRow(lowpass=lp, sigma_rad=sigma,
                                 flow_error_kg_s=float("inf") if s == 0 else sigma / abs(s),
-                                rise_time_s=step_response_time(lp, params.sample_rate_hz)))
+                                rise_time_s=step_response_time_s(lp, params.sample_rate_hz)))
     return rows
 
 

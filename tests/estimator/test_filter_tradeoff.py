@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from estimator.filter_tradeoff import FilterTradeoffParams, best_filter, filter_tradeoff, step_response_time
+from estimator.filter_tradeoff import FilterTradeoffParams, best_filter, filter_tradeoff
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from meter.lowpass import LowPassParams
 from meter.paper_model import PaperModelParams, paper_model
@@ -29,17 +29,15 @@ def _analog_rise_time(lp: LowPassParams) -> float:
 
 
 @pytest.mark.parametrize("kind", ["butter", "bessel", "cheby1"])
-@pytest.mark.parametrize("order", [1, 2, 3, 5])
-@pytest.mark.parametrize("cutoff", [2.0, 7.0])
-def test_step_response_time_matches_scipy_analog_step(kind, order, cutoff):
-    lp = LowPassParams(kind=kind, order=order, cutoff_hz=cutoff)
-    # the digital filter is the bilinear transform pre-warped at f_c; at 24 kHz it is the analog filter
-    assert step_response_time(lp, 24000.0) == pytest.approx(_analog_rise_time(lp), rel=2e-3)
-
-
-def test_first_order_rise_time_is_ln9_tau():
-    lp = LowPassParams(order=1, cutoff_hz=5.0)
-    assert step_response_time(lp, 24000.0) == pytest.approx(np.log(9) / (2 * np.pi * 5.0), rel=1e-3)
+def test_rise_times_of_the_tradeoff_match_scipy_analog_step(kind):
+    trade = FilterTradeoffParams(kind=kind, orders=(1, 2, 3, 5), cutoffs_hz=(2.0, 7.0))
+    f = np.arange(2.0, 300.0, 0.5)
+    rows = filter_tradeoff(paper_model(PaperModelParams()), f, np.full((6, f.size), 1e-6), PhaseErrorParams(),
+                           trade, 1.0)
+    assert len(rows) == 8
+    for r in rows:
+        # the digital filter is the bilinear transform pre-warped at f_c; at 24 kHz it is the analog filter
+        assert r.rise_time_s == pytest.approx(_analog_rise_time(r.lowpass), rel=2e-3), r.lowpass
 
 
 def test_tradeoff_rows_equal_rms_phase_error_per_filter():
