@@ -91,6 +91,11 @@ model_option: Decorator = click.option(
     help="Meter model (default: the config's [model] name).",
 )
 
+map_option: Decorator = click.option(
+    "--map", "map_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path), default=None,
+    help="Channel map (TOML, docs/site.md) of the recordings: directions, sensitivities, positions.",
+)
+
 json_option: Decorator = click.option("--json", "as_json", is_flag=True, help="Print JSON instead of text.")
 
 

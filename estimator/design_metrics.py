@@ -15,10 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from estimator.one_dof_error import one_dof_comparison
+from estimator.one_dof_error import OneDofComparison, one_dof_comparison
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
+from meter.one_dof import OneDofReduction
 from meter.lowpass import LowPassParams, design_sos, response
 from meter.modal import CASING_AXES, ModalModel
+
+#: kg/s -> g/h, for the reports of ``bench site`` and ``bench compare`` (SI inside).
+G_PER_H_PER_KG_S = 1000.0 * 3600.0
 
 #: Length of the simulated step for :func:`step_response_time_s`, in periods of the cut-off.
 STEP_RESPONSE_CUTOFF_PERIODS = 40.0
@@ -104,12 +108,68 @@ class DesignMetrics:
     disturbances: tuple[DisturbanceMetrics, ...]
 
 
+def disturbance_metrics(
+    model: ModalModel,
+    name: str,
+    f_hz,
+    phi,
+    params: PhaseErrorParams,
+    lowpass: LowPassParams | None,
+    *,
+    flow_kg_s: float = 0.0,
+    sensitivity_rad_s_per_kg: float | None = None,
+    reduction: OneDofReduction | None = None,
+) -> tuple[DisturbanceMetrics, OneDofComparison]:
+    """Eq. 29 (full model, the whole cross-spectrum) and the 1-D reduction beside it for one disturbance.
+
+    The one evaluation ``bench site`` and ``bench compare`` share, so both give the same numbers for the
+    same site and design.
+
+    Parameters
+    ----------
+    model : ModalModel
+    name : str
+        The disturbance's name for the report.
+    f_hz, phi
+        As :func:`estimator.rms_error.rms_phase_error`: (6, nf) auto-spectra or the (6, 6, nf) cross-spectral
+        matrix of a0 about the model's origin.
+    params : PhaseErrorParams
+    lowpass : LowPassParams or None
+    flow_kg_s : float
+        Mass flow [kg/s].
+    sensitivity_rad_s_per_kg : float, optional
+        S for the flow error; default the model's own (Eq. 20 at f3 and ``flow_kg_s``).
+    reduction : OneDofReduction, optional
+        The 1-D reduction if the caller has it (it depends on the model only).
+
+    Returns
+    -------
+    metrics : DisturbanceMetrics
+    comparison : OneDofComparison
+        With the full model's :class:`estimator.rms_error.PhaseErrorResult` (``comparison.full``: densities
+        for budgets and plots) and the reduction's.
+    """
+    full = rms_phase_error(model, f_hz, phi, params, lowpass, flow_kg_s=flow_kg_s,
+                           sensitivity_rad_s_per_kg=sensitivity_rad_s_per_kg)
+    cmp = one_dof_comparison(model, f_hz, phi, params, lowpass, flow_kg_s=flow_kg_s, full=full, reduction=reduction)
+    var = full.variance_rad2
+    share = {axis: (float(full.per_direction_rad2[i] / var) if var > 0 else 0.0) for i, axis in enumerate(CASING_AXES)}
+    share["cross"] = float(full.cross_rad2 / var) if var > 0 else 0.0
+    metrics = DisturbanceMetrics(
+        name=name, sigma_rad=full.sigma_rad, flow_error_kg_s=full.flow_error_kg_s, variance_share=share,
+        one_dof_sigma_rad=cmp.reduced.sigma_rad, one_dof_flow_error_kg_s=cmp.reduced.flow_error_kg_s,
+        one_dof_relative_error=cmp.relative_error,
+    )
+    return metrics, cmp
+
+
 def design_metrics(
     model: ModalModel,
     disturbances: Sequence[tuple[str, np.ndarray, np.ndarray]],
     params: PhaseErrorParams,
     lowpass: LowPassParams,
     *,
+    flow_kg_s: float = 0.0,
     sensitivity_rad_s_per_kg: float | None = None,
 ) -> DesignMetrics:
     """The comparison metrics of one design.
@@ -124,6 +184,8 @@ def design_metrics(
     params : PhaseErrorParams
     lowpass : LowPassParams
         The demodulator's low-pass.
+    flow_kg_s : float
+        Mass flow [kg/s] (C_red couples the modes).
     sensitivity_rad_s_per_kg : float, optional
         S that turns the phase into a flow; default the model's own (Eq. 20 at f3). An as-built instrument
         divides by its nominal design's S, which the caller passes.
@@ -135,18 +197,11 @@ def design_metrics(
     f3 = float("nan")
     red = None
     for name, f_hz, phi in disturbances:
-        full = rms_phase_error(model, f_hz, phi, params, lowpass, sensitivity_rad_s_per_kg=sensitivity_rad_s_per_kg)
-        cmp = one_dof_comparison(model, f_hz, phi, params, lowpass, full=full, reduction=red)
+        row, cmp = disturbance_metrics(model, name, f_hz, phi, params, lowpass, flow_kg_s=flow_kg_s,
+                                       sensitivity_rad_s_per_kg=sensitivity_rad_s_per_kg, reduction=red)
         red = cmp.reduction
-        s, f3 = full.sensitivity_rad_s_per_kg, full.f3_hz
-        var = full.variance_rad2
-        share = {axis: (float(full.per_direction_rad2[i] / var) if var > 0 else 0.0) for i, axis in enumerate(CASING_AXES)}
-        share["cross"] = float(full.cross_rad2 / var) if var > 0 else 0.0
-        rows.append(DisturbanceMetrics(
-            name=name, sigma_rad=full.sigma_rad, flow_error_kg_s=full.flow_error_kg_s, variance_share=share,
-            one_dof_sigma_rad=cmp.reduced.sigma_rad, one_dof_flow_error_kg_s=cmp.reduced.flow_error_kg_s,
-            one_dof_relative_error=cmp.relative_error,
-        ))
+        s, f3 = cmp.full.sensitivity_rad_s_per_kg, cmp.full.f3_hz
+        rows.append(row)
     assert red is not None
     return DesignMetrics(
         model=model.name, frequencies_hz=model.frequencies_hz.copy(), mode_types=model.mode_types, f3_hz=f3,

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from bench.config import ConfigError, load_config
-from bench.options import out_option
+from bench.options import map_option, out_option
 from estimator.vibration_criteria import vc_names
 
 
@@ -31,8 +31,10 @@ def _check_configs(ctx: click.Context, param: click.Parameter, value: tuple[Path
                 type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path))
 @click.option("--site", "site_paths", multiple=True, metavar="RECORD",
               type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
-              help="A site's six-direction casing-acceleration PSD (CSV, docs/psd-format.md); repeatable, and with "
-                   "--vc: each is one disturbance of the comparison.")
+              help="A site: a six-direction casing-acceleration PSD (CSV, docs/psd-format.md, or UFF 58), or with "
+                   "--map a recording (TDMS, UFF 58, WAV/FLAC, CSV, NPZ) as bench site reads it; repeatable, and "
+                   "with --vc: each is one disturbance of the comparison.")
+@map_option
 @click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
               metavar="NAME", help=f"A vibration criterion curve: {', '.join(vc_names())}.")
 @click.option("--optimise", "ranges", multiple=True, metavar="PARAM=LO:HI",
@@ -40,8 +42,8 @@ def _check_configs(ctx: click.Context, param: click.Parameter, value: tuple[Path
                    "e.g. geometry.height_m=0.012:0.02. Takes at most one CONFIG (the base design) and one "
                    "disturbance; constraints in [analysis.optimise].")
 @out_option("Folder for compare.json (optimise.json), report.md and the PNG.", default=Path("compare"))
-def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_name: str | None,
-                    ranges: tuple[str, ...], out_dir: Path) -> None:
+def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], map_path: Path | None,
+                    vc_name: str | None, ranges: tuple[str, ...], out_dir: Path) -> None:
     """Compare two or more meter designs (config files) on the same disturbances: modes, S, RMS phase and
     flow error (Eq. 29) with the 1-D reduction beside them, the low-pass's response time, overlaid
     |T_dphi,a0|. The flow error decides. With --optimise: minimise it over FEM parameters and check the
@@ -61,6 +63,8 @@ def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_
     vc_list = [] if vc_name is None else [vc_name]
     if not site_paths and not vc_list:
         raise click.UsageError("give at least one disturbance: --site RECORD or --vc NAME")
+    if map_path is not None and not site_paths:
+        raise click.UsageError("--map goes with recordings: --site RECORD")
     if ranges:
         if len(configs) > 1:
             raise click.UsageError("--optimise takes at most one CONFIG (the base design)")
@@ -71,7 +75,7 @@ def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_
         parsed = [parse_range(r) for r in ranges]
         base = configs[0] if configs else None
         cfg = load_config(base)
-        dist = site_disturbance(site_paths[0]) if site_paths else vc_disturbance(vc_list[0], cfg)
+        dist = site_disturbance(site_paths[0], map_path, cfg) if site_paths else vc_disturbance(vc_list[0], cfg)
         outcome = run_optimisation(base, parsed, dist)
         files = outcome_files(outcome)
         for line in outcome_lines(outcome):
@@ -81,7 +85,9 @@ def compare_command(configs: tuple[Path, ...], site_paths: tuple[Path, ...], vc_
             raise click.UsageError("give two or more CONFIG files to compare (or --optimise PARAM=LO:HI)")
         labels = unique_labels(configs)
         designs = [load_design(p, label=label) for p, label in zip(configs, labels, strict=True)]
-        disturbances = [site_disturbance(p) for p in site_paths] + [vc_disturbance(v, designs[0].cfg) for v in vc_list]
+        cfg0 = designs[0].cfg
+        disturbances = ([site_disturbance(p, map_path, cfg0) for p in site_paths]
+                        + [vc_disturbance(v, cfg0) for v in vc_list])
         results = [evaluate_design(d, disturbances) for d in designs]
         files = compare_files(results)
         for line in summary_lines(results):

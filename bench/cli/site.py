@@ -12,14 +12,13 @@ checks run before anything is written.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import click
 
 from bench.config import build, load_config
 from bench.errors import BadInput
-from bench.options import config_option, model_option
+from bench.options import config_option, map_option, model_option
 from estimator.vibration_criteria import vc_names
 
 
@@ -31,8 +30,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value: float | None) -
 
 @click.command("site")
 @click.argument("records", nargs=-1, type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path))
-@click.option("--map", "map_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
-              default=None, help="Channel map (TOML) of the recordings: directions, sensitivities, positions.")
+@map_option
 @click.option("--psd", "psd_path", type=click.Path(exists=True, dir_okay=False, readable=True, path_type=Path),
               default=None, help="A six-direction PSD file instead of recordings: CSV (docs/psd-format.md) or UFF 58 (function type 9).")
 @click.option("--vc", "vc_name", type=click.Choice(vc_names(), case_sensitive=False), default=None,
@@ -52,11 +50,7 @@ def site(records: tuple[Path, ...], map_path: Path | None, psd_path: Path | None
          out_dir: Path, limit_g_h: float | None, response_time_s: float | None, full_scale_g_h: float | None,
          verify: bool, model_name: str | None, config_path: Path | None) -> None:
     """Assess a site from accelerometer recordings (TDMS, UFF 58, WAV/FLAC, CSV, NPZ), a PSD or a VC curve."""
-    from bench.readers.casing_stream import CasingStream
-    from bench.readers.channel_map import read_channel_map
-    from bench.readers.params import ClipParams
-    from bench.readers.psd_files import read_psd_csv
-    from bench.report.site import SiteContext, assess_site, measure_site, psd_spectrum
+    from bench.report.site import SiteContext, assess_site, measure_site, open_site_stream, psd_spectrum, read_site_psd
     from bench.report.site_output import summary_lines, write_site_outputs
     from estimator.vibration_criteria import VcSpectrumParams, vc_psd6
 
@@ -72,19 +66,10 @@ def site(records: tuple[Path, ...], map_path: Path | None, psd_path: Path | None
     cfg = load_config(config_path)
     ctx = SiteContext.from_config(cfg, model_name)
     if records:
-        cmap = read_channel_map(map_path)
-        stream = CasingStream(records, cmap, build(ClipParams, cfg["site"]["clipping"], "site.clipping"),
-                              ctx.site.min_record_s, ctx.site.f_max_hz)
+        stream = open_site_stream(records, map_path, cfg)
         spec = measure_site(stream, ctx)
     elif psd_path is not None:
-        if psd_path.suffix.lower() in (".uff", ".unv"):
-            from bench.readers.psd_uff import read_psd_uff
-
-            psd, missing = read_psd_uff(psd_path)
-        else:
-            psd, missing = read_psd_csv(psd_path), ()
-        spec = psd_spectrum(psd.f_hz, psd.phi, f"psd: {psd_path}")
-        spec = replace(spec, notes=spec.notes + tuple(f"assumption: {a} = 0 (not in the PSD file)" for a in missing))
+        spec = read_site_psd(psd_path)
     else:
         f, phi = vc_psd6(vc_name, build(VcSpectrumParams, cfg["analysis"]["vc"], "analysis.vc"))
         spec = psd_spectrum(f, phi, f"vc: {vc_name}")

@@ -7,18 +7,23 @@ the nominal model's modes, S, the low-pass's response time and, per disturbance,
 error (Eq. 29) with the 1-D reduction beside them, and the instrument as built (its tube, divided by the
 nominal S it is calibrated with). The flow error decides.
 
-The disturbances are built once, from the first design's ``[analysis.vc]`` (a VC curve) or read from a
-site file, and taken as the casing acceleration about each design's own origin. Everything is computed
-before anything is written; the files then go in one by one through a temporary name, so a failure leaves
-no half-written file.
+The disturbances are built once, from the first design's ``[analysis.vc]`` (a VC curve) or from a site
+file: a six-direction PSD (CSV or UFF 58) or, with a channel map, recordings (TDMS, UFF 58, WAV/FLAC, CSV,
+NPZ) turned into the six casing accelerations and their full 6x6 cross-spectrum by ``bench site``'s own
+code (:func:`bench.report.site.open_site_stream`, :func:`bench.report.site.record_spectrum`, with the first
+design's ``[site]``). They are taken as the casing acceleration about each design's own origin (for a
+recording: the map's ``origin_m``). Each design's Eq. 29 and 1-D reduction come from
+:func:`estimator.design_metrics.disturbance_metrics`, the evaluation ``bench site`` uses, so both commands
+give the same numbers for the same site and design. Everything is computed
+before anything is written; :func:`bench.report.output_files.write_files` (``bench site``'s writer too) then
+moves the files into DIR, so a failure leaves no half-written file.
 """
 
 from __future__ import annotations
 
 import io
 import json
-import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,10 +36,12 @@ import numpy as np  # noqa: E402
 
 from bench.config import ConfigError, build, load_config  # noqa: E402
 from bench.errors import BadInput  # noqa: E402
-from bench.readers.psd_files import read_psd_csv  # noqa: E402
+from bench.report.output_files import write_files  # noqa: E402
+from bench.report.site import open_site_stream, read_site_psd, record_spectrum  # noqa: E402
 from bench.runs.models import nominal_model  # noqa: E402
-from estimator.design_metrics import DesignMetrics, design_metrics  # noqa: E402
+from estimator.design_metrics import G_PER_H_PER_KG_S, DesignMetrics, design_metrics  # noqa: E402
 from estimator.rms_error import PhaseErrorParams  # noqa: E402
+from estimator.site_assessment import SiteParams  # noqa: E402
 from estimator.transmissibility import FrequencyGridParams, phase_transmissibility  # noqa: E402
 from estimator.vibration_criteria import VcSpectrumParams, vc_curve, vc_psd6  # noqa: E402
 from meter.as_built import AsBuiltParams, as_built_model  # noqa: E402
@@ -42,17 +49,15 @@ from meter.lowpass import LowPassParams  # noqa: E402
 from meter.modal import CASING_AXES, ModalModel  # noqa: E402
 from meter.one_dof import one_dof_reduction  # noqa: E402
 
-#: kg/s -> g/h, for the tables (SI inside).
-G_PER_H_PER_KG_S = 1000.0 * 3600.0
-
-
 @dataclass(frozen=True)
 class Disturbance:
-    """One casing-acceleration spectrum: ``name``, f_hz (nf,), phi (6, nf) or (6, 6, nf) about the origin."""
+    """One casing-acceleration spectrum: ``name``, f_hz (nf,), phi (6, nf) or (6, 6, nf) about the origin,
+    and ``notes`` (assumptions, e.g. directions a recording's map does not measure)."""
 
     name: str
     f_hz: np.ndarray
     phi: np.ndarray
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -65,28 +70,34 @@ class Design:
     as_built: ModalModel
     lowpass: LowPassParams
     phase_error: PhaseErrorParams
+    flow_kg_s: float = 0.0
 
 
 # ------------------------------------------------------------------------------------------- inputs
-def _read_psd_csv(path: Path) -> Disturbance:
-    psd = read_psd_csv(path)
-    return Disturbance(f"psd:{path.name}", psd.f_hz, psd.phi)
+#: Suffixes of the six-direction PSD files ``--site`` takes without a channel map.
+PSD_SUFFIXES = (".csv", ".uff", ".unv")
 
 
-#: How a ``--site`` file becomes a disturbance, by suffix. The hook for ``bench site``'s readers
-#: (recordings: TDMS, UFF 58, WAV/FLAC, CSV time records, NPZ, and UFF 58 PSDs): register a callable
-#: path -> Disturbance here (the six casing accelerations' spectrum about the meter's origin, e.g. the
-#: 6x6 cross-spectrum from the channel map's rigid combination) and ``bench compare --site`` takes it.
-SITE_READERS: dict[str, Callable[[Path], Disturbance]] = {".csv": _read_psd_csv}
+def site_disturbance(path: Path, map_path: Path | None = None, cfg: Mapping[str, Any] | None = None) -> Disturbance:
+    """The disturbance of a site file.
 
-
-def site_disturbance(path: Path) -> Disturbance:
-    """The disturbance of a site file, by its suffix (:data:`SITE_READERS`)."""
-    reader = SITE_READERS.get(path.suffix.lower())
-    if reader is None:
-        raise BadInput(f"--site {str(path)!r}: no reader for {path.suffix or 'files without a suffix'!r} here "
-                       f"(known: {', '.join(sorted(SITE_READERS))}: a six-direction PSD, docs/psd-format.md)")
-    return reader(path)
+    Without ``map_path``: a six-direction PSD (CSV, docs/psd-format.md, or UFF 58 function type 9). With
+    it: a recording, through ``bench site``'s reading and Welch pass with ``cfg``'s ``[site]`` (default:
+    the defaults), giving the full 6x6 cross-spectrum of the casing accelerations about the map's origin.
+    """
+    if map_path is None:
+        if path.suffix.lower() not in PSD_SUFFIXES:
+            raise BadInput(f"--site {str(path)!r}: not a PSD file ({', '.join(PSD_SUFFIXES)}: docs/psd-format.md, "
+                           "UFF 58); a recording (TDMS, UFF 58, WAV/FLAC, CSV, NPZ) needs --map MAP.toml")
+        spec = read_site_psd(path)
+        # a PSD has independent directions: keep them as (6, nf) auto-spectra (the --optimise check needs them)
+        return Disturbance(f"psd:{path.name}", spec.f_hz, np.real(np.einsum("iik->ik", spec.phi)), spec.notes)
+    cfg = load_config(None) if cfg is None else cfg
+    spec = record_spectrum(open_site_stream([path], map_path, cfg), build(SiteParams, cfg["site"]["analysis"],
+                                                                        "site.analysis"))
+    if spec.f_hz.size < 2:
+        raise BadInput(f"--site {str(path)!r}: fewer than two frequencies in the analysed range")
+    return Disturbance(f"rec:{path.name}", spec.f_hz, spec.phi, spec.notes)
 
 
 def vc_disturbance(name: str, cfg: Mapping[str, Any]) -> Disturbance:
@@ -113,6 +124,7 @@ def load_design(path: Path, overrides: Mapping[str, Any] | None = None, label: s
         cfg=cfg, model=model, as_built=as_built_model(hardware, as_built_params),
         lowpass=build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass"),
         phase_error=build(PhaseErrorParams, cfg["analysis"]["phase_error"], "analysis.phase_error"),
+        flow_kg_s=float(cfg["experiments"]["flow_kg_s"]),
     )
 
 
@@ -130,15 +142,18 @@ class DesignResult:
     design: Design
     nominal: DesignMetrics
     as_built: DesignMetrics | None
+    #: Per disturbance (same order as ``nominal.disturbances``): its notes (assumptions of a recording).
+    notes: tuple[tuple[str, ...], ...] = ()
 
 
 def evaluate_design(design: Design, disturbances: Sequence[Disturbance], as_built: bool = True) -> DesignResult:
     """Nominal (and, if ``as_built``, the built instrument's) metrics of ``design`` on every disturbance."""
     d = [(x.name, x.f_hz, x.phi) for x in disturbances]
-    nominal = design_metrics(design.model, d, design.phase_error, design.lowpass)
+    nominal = design_metrics(design.model, d, design.phase_error, design.lowpass, flow_kg_s=design.flow_kg_s)
     built = None if not as_built else design_metrics(
-        design.as_built, d, design.phase_error, design.lowpass, sensitivity_rad_s_per_kg=nominal.sensitivity_rad_s_per_kg)
-    return DesignResult(design, nominal, built)
+        design.as_built, d, design.phase_error, design.lowpass, flow_kg_s=design.flow_kg_s,
+        sensitivity_rad_s_per_kg=nominal.sensitivity_rad_s_per_kg)
+    return DesignResult(design, nominal, built, tuple(x.notes for x in disturbances))
 
 
 def _metrics_json(m: DesignMetrics) -> dict[str, Any]:
@@ -195,7 +210,14 @@ def comparison_json(results: Sequence[DesignResult]) -> dict[str, Any]:
             for r in results
         ],
         "decision": decisions(results),
+        "disturbance_notes": _notes(results),
     }
+
+
+def _notes(results: Sequence[DesignResult]) -> dict[str, list[str]]:
+    """Disturbance name -> its notes, for those that have any."""
+    r = results[0]
+    return {d.name: list(n) for d, n in zip(r.nominal.disturbances, r.notes, strict=False) if n}
 
 
 # ------------------------------------------------------------------------------------------- text
@@ -232,6 +254,7 @@ def summary_lines(results: Sequence[DesignResult]) -> list[str]:
         if dec["phase_error_would_mislead"]:
             line += f" (the lowest phase error is {dec['lowest_phase_error_design']}'s: the flow error decides)"
         lines.append(line)
+    lines += [f"note: {name}: {n}" for name, notes in _notes(results).items() for n in notes]
     return lines
 
 
@@ -289,6 +312,10 @@ def report_md(results: Sequence[DesignResult], title: str = "Design comparison")
             text += (f"; the lowest phase error is {dec['lowest_phase_error_design']}'s, which the phase alone "
                      "would have picked")
         out.append(text + ".")
+    notes = _notes(results)
+    if notes:
+        out += ["", "## Notes on the disturbances", ""]
+        out += [f"- {name}: {n}" for name, ns in notes.items() for n in ns]
     out += ["", "![|T_dphi,a0|](transmissibility.png)", ""]
     return "\n".join(out)
 
@@ -333,24 +360,6 @@ def transmissibility_png(results: Sequence[DesignResult]) -> bytes:
 
 
 # ------------------------------------------------------------------------------------------- output
-def write_files(out_dir: Path, files: Mapping[str, str | bytes]) -> list[Path]:
-    """Write every file of ``files`` (name -> text or bytes) into ``out_dir``, each through a temporary
-    name and :func:`os.replace`, so no file is left half-written."""
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadInput(f"--out {str(out_dir)!r}: cannot create the folder: {exc.strerror or exc}") from None
-    written = []
-    for name, content in files.items():
-        path = out_dir / name
-        tmp = out_dir / f".{name}.tmp"
-        data = content.encode("utf-8") if isinstance(content, str) else content
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-        written.append(path)
-    return written
-
-
 def compare_files(results: Sequence[DesignResult]) -> dict[str, str | bytes]:
     """compare.json, report.md and transmissibility.png of a comparison, in memory."""
     return {
@@ -372,6 +381,6 @@ def overrides_from_dotted(values: Mapping[str, float], section: str = "fem") -> 
     return tree
 
 
-__all__ = ["Design", "DesignResult", "Disturbance", "SITE_READERS", "compare_files", "evaluate_design",
+__all__ = ["Design", "DesignResult", "Disturbance", "G_PER_H_PER_KG_S", "PSD_SUFFIXES", "compare_files", "evaluate_design",
            "load_design", "overrides_from_dotted", "site_disturbance", "summary_lines", "unique_labels",
            "vc_disturbance", "write_files"]

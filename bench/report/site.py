@@ -1,28 +1,36 @@
 """``bench site``: is this place good enough for this meter? Measurement and assessment (no file output here).
 
-1. :func:`measure_site`: the checked casing accelerations of the recordings (:class:`CasingStream`) go
+1. :func:`measure_site`: the checked casing accelerations of the recordings (:func:`open_site_stream`) go
    through a streaming Welch estimator (:mod:`estimator.welch`) per record, giving the 6x6 cross-spectrum of
    the whole measurement; records at least ``windows_from_s`` long also get one Eq. 29 value per time
    window (:class:`estimator.site_assessment.Eq29Operator` on each window's cross-spectrum).
-2. :func:`assess_site`: Eq. 29 with the full cross-spectrum (and the diagonal-only figure beside it), the
+   :func:`record_spectrum` is the same pass without the windows (``bench compare --site RECORD``).
+2. :func:`assess_site`: Eq. 29 with the full cross-spectrum (and the diagonal-only figure beside it) and the
+   paper's 1-D reduction beside it (:func:`estimator.design_metrics.disturbance_metrics`, the evaluation
+   ``bench compare`` uses too), the
    error budget per direction and 1/3-octave band, the VC class per band, the low-pass trade-off, pass/fail
    against the user's limit, the windowed summary. Everything from the measured spectrum; the model is the
    nominal one of the config.
 
-A PSD file or a VC curve skips step 1 (independent directions, no time windows).
+A PSD file (:func:`read_site_psd`) or a VC curve skips step 1 (independent directions, no time windows).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bench.config import build
 from bench.readers.casing_stream import CasingStream
+from bench.readers.channel_map import read_channel_map
+from bench.readers.params import ClipParams
+from bench.readers.psd_files import read_psd_csv
 from bench.runs.models import nominal_model
+from estimator.design_metrics import G_PER_H_PER_KG_S, disturbance_metrics
 from estimator.filter_tradeoff import FilterTradeoffParams, best_filter, filter_tradeoff
 from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from estimator.site_assessment import (
@@ -38,10 +46,6 @@ from estimator.welch import WelchEstimator, WelchParams
 from meter.coriolis_modes import sensitivity_harmonic
 from meter.lowpass import LowPassParams
 from meter.modal import CASING_AXES, ModalModel
-
-#: kg/s -> g/h.
-G_PER_H_PER_KG_S = 1000.0 * 3600.0
-
 
 @dataclass(frozen=True)
 class SiteSpectrum:
@@ -110,15 +114,35 @@ def _eq29_phi(g: np.ndarray) -> np.ndarray:
     return np.transpose(g, (1, 0, 2))
 
 
+def open_site_stream(records: Sequence[Path], map_path: Path, cfg: Mapping[str, Any]) -> CasingStream:
+    """The checked six casing accelerations of ``records`` through the channel map ``map_path`` (Eq. 30),
+    with ``cfg``'s ``[site.clipping]`` and ``[site.analysis]`` checks; raises BadInput on bad input."""
+    site = build(SiteParams, cfg["site"]["analysis"], "site.analysis")
+    return CasingStream(records, read_channel_map(map_path), build(ClipParams, cfg["site"]["clipping"], "site.clipping"),
+                        site.min_record_s, site.f_max_hz)
+
+
 def measure_site(stream: CasingStream, ctx: SiteContext) -> SiteSpectrum:
     """Stream the recordings once: the whole measurement's cross-spectrum and the per-window errors."""
+    windows = stream.info.duration_s >= ctx.site.windows_from_s
+    op = (lambda f: Eq29Operator(ctx.model, f, ctx.phase, ctx.lowpass, flow_kg_s=ctx.flow_kg_s).sigma) if windows else None
+    return _measure(stream, ctx.site, op)
+
+
+def record_spectrum(stream: CasingStream, site: SiteParams) -> SiteSpectrum:
+    """The whole measurement's cross-spectrum of the recordings, without the (model-dependent) time windows."""
+    return _measure(stream, site, None)
+
+
+def _measure(stream: CasingStream, site: SiteParams,
+             window_sigma: Callable[[np.ndarray], Callable[[np.ndarray], float]] | None) -> SiteSpectrum:
+    """The Welch pass over the recordings; ``window_sigma(f_hz)`` gives the per-window Eq. 29 (or None: no windows)."""
     fs = stream.info.fs_hz
-    site = ctx.site
     wp = welch_params(site, fs)
     f_all = np.fft.rfftfreq(wp.nfft, 1.0 / fs)
     keep = (f_all >= site.f_min_hz) & (f_all <= site.f_max_hz)
-    windows = stream.info.duration_s >= site.windows_from_s
-    op = Eq29Operator(ctx.model, f_all[keep], ctx.phase, ctx.lowpass, flow_kg_s=ctx.flow_kg_s) if windows else None
+    sigma_of = None if window_sigma is None else window_sigma(f_all[keep])
+    windows = sigma_of is not None
     win_len = int(round(site.window_s * fs))
     g_sum = np.zeros((6, 6, int(keep.sum())), dtype=complex)
     n_avg = 0
@@ -139,7 +163,7 @@ def measure_site(stream: CasingStream, ctx: SiteContext) -> SiteSpectrum:
                 if pos % win_len == 0:
                     if win.n_averages >= site.min_averages:
                         starts.append((t0 + pos - win_len) / fs)
-                        sigmas.append(op.sigma(_eq29_phi(win.result().g[:, :, keep])))
+                        sigmas.append(sigma_of(_eq29_phi(win.result().g[:, :, keep])))
                     win.reset()
             if win is None:
                 pos += a0.shape[1]
@@ -154,6 +178,20 @@ def measure_site(stream: CasingStream, ctx: SiteContext) -> SiteSpectrum:
         window_sigma_rad=np.asarray(sigmas), notes=stream.info.notes,
         records=tuple({"file": str(p), "format": fmt, "sample_rate_hz": r, "samples": n}
                       for p, fmt, r, n in stream.info.records))
+
+
+def read_site_psd(path: Path) -> SiteSpectrum:
+    """A six-direction PSD file, CSV (docs/psd-format.md) or UFF 58 (function type 9, ``.uff``/``.unv``);
+    directions the UFF file lacks are zero and noted as assumptions. Raises BadInput on a bad file."""
+    if path.suffix.lower() in (".uff", ".unv"):
+        from bench.readers.psd_uff import read_psd_uff
+
+        psd, missing = read_psd_uff(path)
+    else:
+        psd, missing = read_psd_csv(path), ()
+    spec = psd_spectrum(psd.f_hz, psd.phi, f"psd: {path}")
+    return SiteSpectrum(f_hz=spec.f_hz, phi=spec.phi, source=spec.source, notes=spec.notes + tuple(
+        f"assumption: {a} = 0 (not in the PSD file)" for a in missing))
 
 
 def psd_spectrum(f_hz, phi6, source: str) -> SiteSpectrum:
@@ -171,8 +209,9 @@ def assess_site(spec: SiteSpectrum, ctx: SiteContext, *, limit_g_h: float | None
                 response_time_s: float | None = None, full_scale_g_h: float | None = None) -> dict[str, Any]:
     """The whole assessment as a JSON-ready dict (``site.json``), with arrays for the figures under ``"_plot"``."""
     s = ctx.sensitivity_rad_s_per_kg
-    res = rms_phase_error(ctx.model, spec.f_hz, spec.phi, ctx.phase, ctx.lowpass, flow_kg_s=ctx.flow_kg_s,
-                          sensitivity_rad_s_per_kg=s)
+    dm, cmp = disturbance_metrics(ctx.model, spec.source, spec.f_hz, spec.phi, ctx.phase, ctx.lowpass,
+                                  flow_kg_s=ctx.flow_kg_s, sensitivity_rad_s_per_kg=s)
+    res = cmp.full
     diag = rms_phase_error(ctx.model, spec.f_hz, np.real(np.einsum("iik->ik", spec.phi)), ctx.phase, ctx.lowpass,
                            flow_kg_s=ctx.flow_kg_s, sensitivity_rad_s_per_kg=s)
     centres, edges = third_octave_bands(max(ctx.site.f_min_hz, spec.f_hz[0]), min(ctx.site.f_max_hz, spec.f_hz[-1]))
@@ -193,9 +232,17 @@ def assess_site(spec: SiteSpectrum, ctx: SiteContext, *, limit_g_h: float | None
         "rms_flow_error_kg_s": res.flow_error_kg_s,
         "rms_flow_error_g_per_h": flow_g_h,
         "rms_phase_error_diagonal_only_rad": diag.sigma_rad,
-        "cross_terms_variance_share": float(res.cross_rad2 / res.variance_rad2) if res.variance_rad2 > 0 else 0.0,
-        "variance_share": {a: float(res.per_direction_rad2[i] / res.variance_rad2) if res.variance_rad2 > 0 else 0.0
-                           for i, a in enumerate(CASING_AXES)},
+        "cross_terms_variance_share": dm.variance_share["cross"],
+        "variance_share": {a: dm.variance_share[a] for a in CASING_AXES},
+        "one_dof": {
+            "rms_phase_error_rad": dm.one_dof_sigma_rad,
+            "rms_flow_error_kg_s": dm.one_dof_flow_error_kg_s,
+            "rms_flow_error_g_per_h": _g_h(dm.one_dof_flow_error_kg_s),
+            "relative_error": dm.one_dof_relative_error,
+            "modal_mass_kg": cmp.reduction.mass_kg,
+            "modal_stiffness_n_m": cmp.reduction.stiffness_n_m,
+            "origin_height_m": float(cmp.reduction.origin_shift_m[2]),
+        },
         "notes": list(spec.notes),
     }
     if full_scale_g_h is not None:

@@ -1,16 +1,13 @@
 """``bench site``'s files: ``site.json``, ``report.md`` and the PNG figures, written atomically.
 
-Everything is rendered into a temporary folder next to DIR first; only when every file is complete are
-they moved into DIR (``os.replace`` per file, atomic on one file system). A failure before that leaves DIR
-as it was: nothing half-written.
+Everything is rendered in memory first, then written by :func:`bench.report.output_files.write_files`
+(``bench compare``'s writer too): a failure leaves DIR as it was, nothing half-written.
 """
 
 from __future__ import annotations
 
+import io
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +17,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from bench.report.output_files import write_files  # noqa: E402
 from estimator.vibration_criteria import VC_CURVES, vc_velocity_rms  # noqa: E402
 from meter.modal import CASING_AXES  # noqa: E402
 
-def _budget_png(path: Path, a: dict[str, Any]) -> None:
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _budget_png(a: dict[str, Any]) -> bytes:
     res = a["_plot"]["result"]
     from scipy.integrate import cumulative_trapezoid
 
@@ -44,11 +49,10 @@ def _budget_png(path: Path, a: dict[str, Any]) -> None:
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _png(fig)
 
 
-def _vc_png(path: Path, a: dict[str, Any]) -> None:
+def _vc_png(a: dict[str, Any]) -> bytes:
     vc = a["_plot"]["vc"]
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.loglog(vc.centres_hz, vc.velocity_rms_m_s * 1e6, "ko-", label="site (worst translation)")
@@ -63,11 +67,10 @@ def _vc_png(path: Path, a: dict[str, Any]) -> None:
     ax.legend(fontsize=6, ncol=2)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _png(fig)
 
 
-def _tradeoff_png(path: Path, a: dict[str, Any]) -> None:
+def _tradeoff_png(a: dict[str, Any]) -> bytes:
     rows = a["lowpass_tradeoff"]
     fig, ax = plt.subplots(figsize=(7, 4))
     for order in sorted({r["order"] for r in rows}):
@@ -84,11 +87,10 @@ def _tradeoff_png(path: Path, a: dict[str, Any]) -> None:
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _png(fig)
 
 
-def _time_png(path: Path, a: dict[str, Any]) -> None:
+def _time_png(a: dict[str, Any]) -> bytes:
     t = a["over_time"]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(np.asarray(t["start_s"]) / 60.0, t["flow_error_g_per_h"], ".-")
@@ -100,8 +102,7 @@ def _time_png(path: Path, a: dict[str, Any]) -> None:
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _png(fig)
 
 
 def summary_lines(a: dict[str, Any]) -> list[str]:
@@ -110,6 +111,10 @@ def summary_lines(a: dict[str, Any]) -> list[str]:
              f"rms phase error: {a['rms_phase_error_rad']:.4g} rad (diagonal only: "
              f"{a['rms_phase_error_diagonal_only_rad']:.4g} rad)",
              f"rms flow error: {a['rms_flow_error_kg_s']:.4g} kg/s = {a['rms_flow_error_g_per_h']:.4g} g/h"]
+    if "one_dof" in a:
+        d = a["one_dof"]
+        lines.append(f"1-D reduction (Section 5.1): rms phase error {d['rms_phase_error_rad']:.4g} rad, rms flow error "
+                     f"{d['rms_flow_error_g_per_h']:.4g} g/h: {d['relative_error']:+.1%} relative to the full model")
     if "rms_flow_error_percent_of_full_scale" in a:
         lines.append(f"rms flow error: {a['rms_flow_error_percent_of_full_scale']:.4g} % of full scale")
     lines.append(f"VC class met in every band: {a['vc_class']['overall'] or 'none'}")
@@ -146,6 +151,19 @@ def _report_md(a: dict[str, Any], figures: list[str]) -> str:
             "| direction | share |", "|---|---|"]
     out += [f"| {k} | {v:.3f} |" for k, v in a["variance_share"].items()]
     out += [f"| cross terms | {a['cross_terms_variance_share']:.3f} |", ""]
+    if "one_dof" in a:
+        d = a["one_dof"]
+        out += ["## The paper's 1-D reduction beside the full model (Section 5.1)", "",
+                "A mass-spring model with the modal mass and stiffness of the first Coriolis mode "
+                f"({d['modal_mass_kg']:.4g} kg, {d['modal_stiffness_n_m']:.4g} N/m), fed with a_y at the height "
+                f"where that mode's rotation term vanishes ({d['origin_height_m'] * 1e3:.2f} mm above the model's "
+                "origin; the measured cross-spectrum moved there rigidly), with the full model's f3, low-pass and S.",
+                "", "| model | RMS phase error [rad] | RMS flow error [g/h] | relative to the full model |",
+                "|---|---:|---:|---:|",
+                f"| full ({a['model']}, six directions, cross-spectrum) | {a['rms_phase_error_rad']:.4e} | "
+                f"{a['rms_flow_error_g_per_h']:.4g} | |",
+                f"| 1-D reduction | {d['rms_phase_error_rad']:.4e} | {d['rms_flow_error_g_per_h']:.4g} | "
+                f"{d['relative_error']:+.1%} |", ""]
     out += ["## Error budget per 1/3 octave (rad^2)", "", "| centre [Hz] | " + " | ".join(CASING_AXES)
             + " | cross | VC met |", "|---" * 9 + "|"]
     vc = {round(b["centre_hz"], 6): b["met"] for b in a["vc_class"]["per_band"]}
@@ -175,25 +193,12 @@ def _json_ready(a: dict[str, Any]) -> dict[str, Any]:
 
 def write_site_outputs(a: dict[str, Any], out_dir: Path) -> list[Path]:
     """Write site.json, report.md and the figures into ``out_dir`` atomically; returns the paths."""
-    out_dir = Path(out_dir)
-    parent = out_dir.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
-    try:
-        figures = ["budget.png", "vc_class.png", "tradeoff.png"]
-        _budget_png(tmp / "budget.png", a)
-        _vc_png(tmp / "vc_class.png", a)
-        _tradeoff_png(tmp / "tradeoff.png", a)
-        if "over_time" in a:
-            _time_png(tmp / "over_time.png", a)
-            figures.append("over_time.png")
-        (tmp / "site.json").write_text(json.dumps(_json_ready(a), indent=1, allow_nan=True) + "\n", encoding="utf-8")
-        (tmp / "report.md").write_text(_report_md(a, figures), encoding="utf-8")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        written = []
-        for name in ["site.json", "report.md", *figures]:
-            os.replace(tmp / name, out_dir / name)
-            written.append(out_dir / name)
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    figures = {"budget.png": _budget_png(a), "vc_class.png": _vc_png(a), "tradeoff.png": _tradeoff_png(a)}
+    if "over_time" in a:
+        figures["over_time.png"] = _time_png(a)
+    files: dict[str, str | bytes] = {
+        "site.json": json.dumps(_json_ready(a), indent=1, allow_nan=True) + "\n",
+        "report.md": _report_md(a, list(figures)),
+        **figures,
+    }
+    return write_files(Path(out_dir), files)

@@ -10,6 +10,7 @@ from bench.cli.main import main
 from bench.readers.psd_files import write_psd_csv
 from estimator.design_metrics import step_response_time_s
 from meter.lowpass import LowPassParams
+from tests.bench.site.synthetic import casing_motion, volts, write_map, write_npz, write_tdms
 
 
 def _toml(path, text):
@@ -104,7 +105,10 @@ def test_optimise_small_run(tmp_path, capsys):
     (["ONE", "--vc", "VC-C"], "two or more CONFIG"),
     (["ONE", "TWO"], "at least one disturbance"),
     (["ONE", "TWO", "--vc", "VC-Q"], "VC-Q"),
-    (["ONE", "TWO", "--site", "REC.tdms"], "no reader"),
+    (["ONE", "TWO", "--site", "REC.tdms"], "needs --map MAP.toml"),
+    (["ONE", "TWO", "--site", "REC.tdms", "--map", "MAP"], "rec.tdms"),
+    (["ONE", "TWO", "--site", "SHORT.npz", "--map", "MAP"], "short.npz: record too short"),
+    (["ONE", "TWO", "--vc", "VC-C", "--map", "MAP"], "--map goes with recordings"),
     (["ONE", "TWO", "--site", "BAD.csv"], "BAD.csv"),
     (["ONE", "BADCFG", "--vc", "VC-C"], "nonsense"),
     (["--optimise", "geometry.height_m", "--vc", "VC-C"], "PARAM=LO:HI"),
@@ -121,6 +125,8 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, argv_tail, 
         "BADCFG": _toml(tmp_path / "bad.toml", "[nonsense]\nx = 1\n"),
         "REC.tdms": _toml(tmp_path / "rec.tdms", "not a recording"),
         "BAD.csv": _toml(tmp_path / "BAD.csv", "f_hz,a_x\n1,2\n"),
+        "MAP": str(write_map(tmp_path / "map.toml")),
+        "SHORT.npz": str(write_npz(tmp_path / "short.npz", volts(casing_motion(4800, 4800.0)), 4800.0)),
         "SITE.csv": _toml(tmp_path / "site.csv", "f_hz,a_x,a_y,a_z,alpha_Rx,alpha_Ry,alpha_Rz\n1,0,1e-8,0,0,0,0\n"
                                                  "2,0,1e-8,0,0,0,0\n"),
     }
@@ -166,3 +172,70 @@ def test_origin_position_moves_the_1d_height_not_a_translation_only_error(tmp_pa
     assert rb["rms_phase_error_rad"] == pytest.approx(ra["rms_phase_error_rad"], rel=1e-9)
     assert db["nominal"]["one_dof"]["origin_height_m"] == pytest.approx(
         da["nominal"]["one_dof"]["origin_height_m"] + 0.005, abs=1e-9)
+
+
+@pytest.mark.parametrize("fmt", ["npz", "tdms"])
+def test_site_recording_gives_bench_sites_numbers(tmp_path, capsys, fmt):
+    """``--site RECORD --map MAP``: bench site's reading, channel map and Welch pass, so the default design's
+    phase and flow error (full cross-spectrum) and its 1-D reduction are bench site's own, to rounding."""
+    fs = 4800.0
+    v = volts(casing_motion(int(40 * fs), fs, seed=5))
+    rec = write_npz(tmp_path / "rec.npz", v, fs) if fmt == "npz" else write_tdms(tmp_path / "rec.tdms", v, fs)
+    cmap = write_map(tmp_path / "map.toml")
+    assert main(["site", str(rec), "--map", str(cmap), "--out", str(tmp_path / "s")]) == 0
+    site = json.loads((tmp_path / "s" / "site.json").read_text())
+    default = _toml(tmp_path / "default.toml", "")
+    other = _toml(tmp_path / "taller.toml", '[model]\nname = "fem"\n')
+    assert main(["compare", default, other, "--site", str(rec), "--map", str(cmap), "--out", str(tmp_path / "c")]) == 0
+    capsys.readouterr()
+    d = json.loads((tmp_path / "c" / "compare.json").read_text())["designs"][0]
+    row = d["nominal"]["disturbances"][0]
+    assert row["disturbance"] == f"rec:{rec.name}"
+    assert row["rms_phase_error_rad"] == pytest.approx(site["rms_phase_error_rad"], rel=1e-9)
+    assert row["rms_flow_error_g_per_h"] == pytest.approx(site["rms_flow_error_g_per_h"], rel=1e-9)
+    assert row["one_dof_rms_phase_error_rad"] == pytest.approx(site["one_dof"]["rms_phase_error_rad"], rel=1e-9)
+    assert row["one_dof_relative_error"] == pytest.approx(site["one_dof"]["relative_error"], rel=1e-9)
+    # the cross terms are in: the recording's rotations are correlated with its translations
+    assert row["variance_share"]["cross"] != pytest.approx(0.0, abs=1e-3)
+
+
+def test_site_recording_assumptions_and_uff_psd(tmp_path, capsys):
+    """A map that measures the translations only: compare reports the assumed directions as bench site does;
+    a UFF 58 PSD gives the CSV form's numbers."""
+    import pyuff
+
+    fs = 4800.0
+    rec = write_npz(tmp_path / "rec.npz", volts(casing_motion(int(20 * fs), fs, seed=9)), fs)
+    cmap = write_map(tmp_path / "map.toml", measured=["a_x", "a_y", "a_z"])
+    f = np.arange(1.0, 500.0, 0.5)
+    phi = np.zeros((6, f.size))
+    phi[1] = 1e-7 / (1 + (f / 50) ** 2)
+    phi[3] = 1e-5
+    write_psd_csv(tmp_path / "p.csv", f, phi)
+    sets = [pyuff.prepare_58(binary=0, id1=f"PSD {a}", id2="", id3="", id4="", id5="", func_type=9, rsp_node=1,
+                             rsp_dir=k + 1, ref_node=1, ref_dir=k + 1, abscissa_spec_data_type=18,
+                             abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12,
+                             ordinate_axis_units_lab="(m/s^2)^2/Hz", orddenom_spec_data_type=0,
+                             orddenom_axis_units_lab="", data=phi[k], x=f)
+            for k, a in ((1, "a_y"), (3, "alpha_Rx"))]
+    pyuff.UFF(str(tmp_path / "p.uff")).write_sets(sets, mode="overwrite")
+    a, b = _toml(tmp_path / "a.toml", ""), _toml(tmp_path / "b.toml", '[model]\nname = "fem"\n')
+    out = tmp_path / "c"
+    assert main(["compare", a, b, "--site", str(rec), "--map", str(cmap), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    data = json.loads((out / "compare.json").read_text())
+    notes = data["disturbance_notes"]["rec:rec.npz"]
+    assert any("alpha_Rx" in n for n in notes) and "note: rec:rec.npz: " in printed
+    assert main(["site", str(rec), "--map", str(cmap), "--out", str(tmp_path / "s")]) == 0
+    capsys.readouterr()
+    assert json.loads((tmp_path / "s" / "site.json").read_text())["notes"] == notes
+    assert main(["compare", a, b, "--site", str(tmp_path / "p.csv"), "--out", str(tmp_path / "pc")]) == 0
+    assert main(["compare", a, b, "--site", str(tmp_path / "p.uff"), "--out", str(tmp_path / "pu")]) == 0
+    capsys.readouterr()
+    pc = json.loads((tmp_path / "pc" / "compare.json").read_text())["designs"]
+    pu = json.loads((tmp_path / "pu" / "compare.json").read_text())["designs"]
+    for x, y in zip(pc, pu, strict=True):
+        assert y["nominal"]["disturbances"][0]["rms_flow_error_g_per_h"] == pytest.approx(
+            x["nominal"]["disturbances"][0]["rms_flow_error_g_per_h"], rel=1e-9)
+    assert any("a_x = 0" in n for n in json.loads((tmp_path / "pu" / "compare.json").read_text())[
+        "disturbance_notes"]["psd:p.uff"])

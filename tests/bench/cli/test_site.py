@@ -200,3 +200,45 @@ def test_psd_as_uff58_equals_the_csv_form(tmp_path, capsys):
     u = json.loads((tmp_path / "u" / "site.json").read_text())
     assert u["rms_phase_error_rad"] == pytest.approx(c["rms_phase_error_rad"], rel=1e-9)
     assert "assumption: a_x = 0 (not in the PSD file)" in u["notes"]
+
+
+def test_one_dof_reduction_beside_the_full_model(site, tmp_path, capsys):
+    """The paper's 1-D reduction (Section 5.1) in the summary, site.json and report.md: the reduction fed with
+    the measured cross-spectrum moved to its origin, with its error relative to the full model."""
+    from estimator.one_dof_error import one_dof_comparison
+
+    _, _, rec, cmap = site
+    out = tmp_path / "o"
+    status, text, err = _run([rec, "--map", cmap, "--out", out], capsys)
+    assert status == 0, err
+    a = json.loads((out / "site.json").read_text())
+    d = a["one_dof"]
+    ctx = SiteContext.from_config(load_config(None))
+    stream = CasingStream([rec], read_channel_map(cmap), ClipParams(), ctx.site.min_record_s, ctx.site.f_max_hz)
+    spec = measure_site(stream, ctx)
+    ref = one_dof_comparison(ctx.model, spec.f_hz, spec.phi, ctx.phase, ctx.lowpass, flow_kg_s=ctx.flow_kg_s)
+    assert d["rms_phase_error_rad"] == pytest.approx(ref.reduced.sigma_rad, rel=1e-9)
+    assert d["rms_flow_error_g_per_h"] == pytest.approx(ref.reduced.flow_error_kg_s * 3.6e6, rel=1e-9)
+    assert d["relative_error"] == pytest.approx(d["rms_phase_error_rad"] / a["rms_phase_error_rad"] - 1, rel=1e-9)
+    assert d["modal_mass_kg"] == pytest.approx(ref.reduction.mass_kg)
+    # the site's rotations reach the full model; the reduction sees a_y at its origin only
+    assert d["relative_error"] != pytest.approx(0.0, abs=1e-3)
+    assert f"1-D reduction (Section 5.1): rms phase error {d['rms_phase_error_rad']:.4g} rad" in text
+    assert f"{d['relative_error']:+.1%} relative to the full model" in text
+    report = (out / "report.md").read_text()
+    assert "## The paper's 1-D reduction beside the full model (Section 5.1)" in report
+    assert f"| 1-D reduction | {d['rms_phase_error_rad']:.4e} |" in report
+
+
+def test_one_dof_on_vc_c_equals_bench_compare(tmp_path, capsys):
+    assert _run(["--vc", "VC-C", "--out", tmp_path / "o"], capsys)[0] == 0
+    a = json.loads((tmp_path / "o" / "site.json").read_text())
+    (tmp_path / "d.toml").write_text("")
+    (tmp_path / "f.toml").write_text('[model]\nname = "fem"\n')
+    assert main(["compare", str(tmp_path / "d.toml"), str(tmp_path / "f.toml"), "--vc", "VC-C", "--out",
+                 str(tmp_path / "c")]) == 0
+    capsys.readouterr()
+    row = json.loads((tmp_path / "c" / "compare.json").read_text())["designs"][0]["nominal"]["disturbances"][0]
+    assert a["one_dof"]["rms_phase_error_rad"] == pytest.approx(row["one_dof_rms_phase_error_rad"], rel=1e-9)
+    assert a["one_dof"]["relative_error"] == pytest.approx(row["one_dof_relative_error"], rel=1e-9)
+    assert a["rms_flow_error_g_per_h"] == pytest.approx(row["rms_flow_error_g_per_h"], rel=1e-9)

@@ -65,3 +65,15 @@ def write_npz(path: Path, v: np.ndarray, fs_hz: float) -> Path:
     np.savez(path, data=np.ascontiguousarray(v.T), fs_hz=fs_hz, channels=np.array([s[0] for s in SENSORS]),
              units=np.array(["V"] * len(SENSORS)))
     return path
+
+
+def write_tdms(path: Path, v: np.ndarray, fs_hz: float, segment: int = 20000) -> Path:
+    """The sensor voltages as an NI DAQ writes them (npTDMS, several segments, ``wf_increment``, volts)."""
+    from nptdms import ChannelObject, TdmsWriter
+
+    with TdmsWriter(str(path)) as w:
+        for k0 in range(0, v.shape[1], segment):
+            w.write_segment([ChannelObject("daq", name, v[i, k0:k0 + segment],
+                                           properties={"wf_increment": 1.0 / fs_hz, "unit_string": "V"})
+                             for i, (name, _, _) in enumerate(SENSORS)])
+    return path
