@@ -130,14 +130,32 @@ class BroadbandParams:
 @documented
 @dataclass(frozen=True)
 class Table2Params:
-    """Section 4.3: disturbances in all directions at five levels, drive on, Delta-phi measured (Table 2)."""
+    """Section 4.3: disturbances in all directions at five levels, drive on, Delta-phi measured (Table 2);
+    and a noise-floor run (drive on, platform quiet) that measures the Delta-phi floor."""
 
     excitation: str = param(
-        "random", "",
-        '"random": independent band-limited random forces ([excitation.random] band and order) in all six '
-        'directions, a continuous spectrum; "multisine": the [excitation.multisine] multi-sine shaped through the inverse platform response to the casing targets. Default "random": the '
-        "tube's Coriolis resonance (0.17 Hz wide) falls between the 1 Hz lines of a multi-sine, which then "
-        "under-excites it compared with the continuous Eq. 29 integral (see the report).",
+        "multisine", "",
+        '"multisine" (Section 4.3: "a multi-sine signal ... between 1 and 550 Hz"): a periodic multi-sine '
+        "on the line grid below, in all six directions (for now shaped through the inverse platform "
+        'response to the casing targets, until the shaker controller generates it); "random": independent '
+        "band-limited random forces ([excitation.random] band and order), a continuous spectrum.",
+    )
+    f_min_hz: float = param(1.0, "Hz", "Lowest line of the multi-sine (Section 4.3: 1 Hz).")
+    f_max_hz: float = param(550.0, "Hz", "Highest line of the multi-sine (Section 4.3: 550 Hz).")
+    lines_per_bandwidth: float = param(
+        3.0, "-",
+        "The line grid is designed from the NOMINAL model: at least this many lines in the narrowest "
+        "half-power bandwidth 2 zeta_i f_i of its modes within [f_min_hz, f_max_hz] (the Coriolis mode: "
+        "2 x 0.002 x 39.7 = 0.16 Hz), so that the multi-sine excites the resonance as the continuous "
+        "Eq. 29 integral assumes. Line spacing 1 / period_s.",
+    )
+    period_s: float = param(
+        0.0, "s",
+        "Period T of the multi-sine. 0: designed, the smallest whole number of seconds with "
+        "lines_per_bandwidth lines per narrowest bandwidth (19 s, 0.053 Hz spacing, for the paper's "
+        "model); > 0: this period (coarser grids for quick runs). The measured part of every Table 2 run "
+        "is a whole number of periods: the run's length after the drive start-up is rounded UP to whole "
+        "periods (at least one), whatever duration_s or --duration says.",
     )
     a_z_rms_m_s2: tuple[float, ...] = param(
         (0.0078, 0.0091, 0.0174, 0.0527, 0.1684), "m/s^2", "a_z RMS of each experiment: Table 2's second column."
@@ -159,6 +177,13 @@ class Table2Params:
     def __post_init__(self) -> None:
         if self.excitation not in TABLE2_EXCITATIONS:
             raise ValueError(f"excitation must be one of {TABLE2_EXCITATIONS}, got {self.excitation!r}")
+        for name in ("f_min_hz", "f_max_hz", "lines_per_bandwidth"):
+            _levels(name, [getattr(self, name)])
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.f_max_hz <= self.f_min_hz:
+            raise ValueError(f"f_max_hz ({self.f_max_hz}) must exceed f_min_hz ({self.f_min_hz})")
+        _levels("period_s", [self.period_s])
         object.__setattr__(self, "a_z_rms_m_s2", _levels("a_z_rms_m_s2", self.a_z_rms_m_s2))
         object.__setattr__(self, "a_y_rms_m_s2", _levels("a_y_rms_m_s2", self.a_y_rms_m_s2, len(self.a_z_rms_m_s2)))
         for name in ("a_x_per_a_y", "rotation_per_a_y_per_m"):

@@ -22,11 +22,12 @@ trapezoidal rule. ``on_psd_grid=True`` gives the naive integral on the PSD's gri
 Two forms, pick by the excitation:
 
 * :func:`rms_phase_error` for a continuous (random, broadband, floor) spectrum given as a PSD.
-* :func:`rms_from_lines` for a line spectrum (multi-sine): sigma^2 = (2/A)^2 sum_k W(f_k) |T(f_k)|^2 P_k
-  with P_k the mean-square acceleration of line k. The bench's multi-sines have lines at integer Hz
-  while a resonance is ~0.16 Hz wide, so a resonance between two lines contributes (almost) nothing
-  while the PSD integral, which smears each line over a bin, would count the whole peak. Use the line
-  form whenever the excitation's line frequencies are known; :func:`line_powers_from_psd` recovers
+* :func:`rms_from_lines` for a line spectrum (multi-sine): sigma^2 = (2/A)^2 sum_k W(f_k) T(f_k) P_k
+  T(f_k)^H with P_k the mean-square (cross-)power of line k, e.g. measured over whole periods
+  (:mod:`estimator.line_spectrum`). With lines far apart compared with a resonance (1 Hz lines, a
+  resonance ~0.16 Hz wide) a resonance between two lines contributes (almost) nothing while the PSD
+  integral, which smears each line over a bin, would count the whole peak; with several lines per
+  half-power bandwidth (Table 2's grid) the two forms agree. :func:`line_powers_from_psd` recovers
   P_k from a Welch PSD of a multi-sine.
 
 The mass-flow error is sigma / |S| with the sensitivity S = d delta_phi / d mdot (Eq. 20): pass it from
@@ -169,9 +170,9 @@ class LinePhaseErrorResult:
     per_direction_rad2 : (6,) array
     line_f_hz : (nl,) array
     line_variance_rad2 : (6, nl) array
-        (2/A)^2 W(f_k) |T_i(f_k)|^2 P_ik [rad^2].
+        (2/A)^2 W(f_k) |T_i(f_k)|^2 P_ik [rad^2] (the auto terms; ``per_direction_rad2`` their sums).
     cumulative_rad2 : (nl,) array
-        Cumulative variance over lines in order of frequency.
+        Cumulative variance over lines in order of frequency (cross terms included).
     f3_hz, drive_amplitude_m, flow_kg_s, sidebands, sensitivity_rad_s_per_kg, flow_error_kg_s
         As in :class:`PhaseErrorResult`.
     """
@@ -394,15 +395,18 @@ def rms_from_lines(
     flow_kg_s: float = 0.0,
     sensitivity_rad_s_per_kg: float | None = None,
 ) -> LinePhaseErrorResult:
-    """Eq. 29 for a line spectrum: sigma^2 = (2/A)^2 sum_k W(f_k) sum_i |T_i(f_k)|^2 P_ik.
+    """Eq. 29 for a line spectrum: sigma^2 = (2/A)^2 sum_k W(f_k) sum_ij T_i(f_k) P_k[i, j] conj(T_j(f_k)).
 
     Parameters
     ----------
     line_f_hz : (nl,) array
         Line frequencies [Hz], strictly increasing.
-    line_power : (6, nl) array
+    line_power : (6, nl) array or (6, 6, nl) complex array
         Mean-square acceleration of each line and direction [(m/s^2)^2 or (rad/s^2)^2] (amplitude^2 / 2
-        for a sine); directions independent.
+        for a sine), directions independent; or the full cross-power matrix per line,
+        P_k[i, j] = C_ik conj(C_jk) / 2 (Hermitian; :meth:`estimator.line_spectrum.LineSpectrum.cross_power`),
+        which gives sigma^2 = (2/A)^2 sum_k W(f_k) T(f_k) P_k T(f_k)^H, the line form of Eq. 29 with
+        the cross-spectra.
     Other parameters as :func:`rms_phase_error` (``params.grid`` is not used).
 
     Notes
@@ -411,19 +415,33 @@ def rms_from_lines(
     formula then gives its mean square over the line's phase.
     """
     f = _check_grid(line_f_hz, "line_f_hz", min_size=1)
-    p = np.asarray(line_power, dtype=float)
-    if p.shape != (6, f.size):
-        raise ValueError(f"line_power must have shape (6, {f.size}), got {p.shape}")
-    if not np.all(np.isfinite(p)) or np.any(p < 0):
-        raise ValueError("line_power must be finite and non-negative")
+    p = np.asarray(line_power)
+    if p.shape not in ((6, f.size), (6, 6, f.size)):
+        raise ValueError(f"line_power must have shape (6, {f.size}) or (6, 6, {f.size}), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError("line_power must be finite")
+    if p.ndim == 2:
+        if np.iscomplexobj(p) or np.any(p < 0):
+            raise ValueError("line_power (6, nl) must be real and non-negative")
+    else:
+        diag = np.einsum("iik->ik", p)
+        scale = np.max(np.abs(diag)) if diag.size else 0.0
+        if np.any(diag.real < 0) or np.max(np.abs(p - np.conj(np.transpose(p, (1, 0, 2)))), initial=0.0) > (
+                HERMITIAN_RTOL * scale):
+            raise ValueError("line_power (6, 6, nl) must be Hermitian with a non-negative diagonal per line")
     f3 = drive_frequency_hz(model) if f3_hz is None else float(f3_hz)
     t = CasingTransfer(model, flow_kg_s, "act_cor")(f)[1]
     gain = (2.0 / params.drive_amplitude_m) ** 2 * demodulation_weight(
         f, f3, lowpass, params.sample_rate_hz, params.sidebands
     )
-    lines = gain[None, :] * np.abs(t) ** 2 * p
-    var = float(lines.sum())
-    sigma = float(np.sqrt(var))
+    if p.ndim == 2:
+        lines = gain[None, :] * np.abs(t) ** 2 * p
+        total = lines.sum(axis=0)
+    else:
+        lines = gain[None, :] * np.abs(t) ** 2 * np.einsum("iik->ik", p).real
+        total = gain * np.einsum("ik,ijk,jk->k", t, p, np.conj(t)).real
+    var = float(total.sum())
+    sigma = float(np.sqrt(max(var, 0.0)))
     s = _sensitivity(model, f3, float(flow_kg_s)) if sensitivity_rad_s_per_kg is None else float(
         sensitivity_rad_s_per_kg
     )
@@ -433,7 +451,7 @@ def rms_from_lines(
         per_direction_rad2=lines.sum(axis=1),
         line_f_hz=f,
         line_variance_rad2=lines,
-        cumulative_rad2=np.cumsum(lines.sum(axis=0)),
+        cumulative_rad2=np.cumsum(total),
         f3_hz=f3,
         drive_amplitude_m=params.drive_amplitude_m,
         flow_kg_s=float(flow_kg_s),

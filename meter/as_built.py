@@ -122,15 +122,22 @@ class SensorNoiseParams:
     """
 
     noise_asd_m_per_rthz: float = param(
-        3.9e-10, "m/sqrt(Hz)",
+        8.6e-10, "m/sqrt(Hz)",
         "One-sided amplitude spectral density of each sensor's white noise; RMS = this * sqrt(fs/2) "
-        "(0.04 um at 24 kHz); zero switches the noise off. Not published. Set from Table 2: experiment 1 "
-        "sits at the noise floor. The paper has model = 0.2045 of measured there, but its experiment 2 is "
-        "then only just within 10 % (1.831 vs 2.037); the floor is set a little lower, so that Eq. 29 on "
-        "the bench's experiment 1 (1.1e-4 rad) is 0.3 of the measured value: noise floor = "
-        "sqrt(1/0.3^2 - 1) = 3.18 x 1.1e-4 = 3.6e-4 rad.",
+        "(0.09 um at 24 kHz); zero switches the noise off. Not published. Set from Table 2: the paper's "
+        "experiment 1 is noise-limited, its model (Eq. 29) being 0.2045 of the measured RMS, and Table 2 is "
+        "normalised by that measured value, so the floor sets every normalised column. The phase floor is "
+        "sigma^2 = 4 N B / A^2 (N = ASD^2, B the low-pass noise bandwidth): 6.32e-10 (which gave 0.20 with "
+        "the earlier random Table 2 drive) measures 5.6e-4 rad in the noise-floor run with the multi-sine "
+        "runs, experiment 1's model / measured is then 0.26 and the normalised columns 1.27x the paper's; "
+        "8.6e-10 gives a 7.6e-4 rad floor and model / measured about 0.2 there. The noise-floor run of "
+        "Table 2 measures the floor it makes.",
     )
-    seed: int = param(7301, "-", "Seed of the noise generator (s1 and s2 are independent).")
+    seed: int = param(
+        7301, "-",
+        "Seed of the noise generator (s1 and s2 are independent); every run mixes its own seed in, so "
+        "runs have independent noise realisations.",
+    )
     def __post_init__(self) -> None:
         if not (np.isfinite(self.noise_asd_m_per_rthz) and self.noise_asd_m_per_rthz >= 0):
             raise ValueError(f"noise_asd_m_per_rthz must be >= 0, got {self.noise_asd_m_per_rthz}")
@@ -149,14 +156,20 @@ class SensorNoise:
     params : SensorNoiseParams
     fs_hz : float
         Sample rate [Hz].
+    run_seed : int, optional
+        The run's seed, mixed with ``params.seed`` (each run its own realisation); None: the config
+        seed alone.
     """
 
-    def __init__(self, params: SensorNoiseParams, fs_hz: float):
+    def __init__(self, params: SensorNoiseParams, fs_hz: float, run_seed: int | None = None):
         if not (np.isfinite(fs_hz) and fs_hz > 0):
             raise ValueError(f"fs_hz must be positive, got {fs_hz}")
         self.params = params
         self.rms_m = params.noise_asd_m_per_rthz * np.sqrt(fs_hz / 2.0)
-        self._rng = np.random.default_rng(params.seed)
+        if run_seed is not None and (isinstance(run_seed, bool) or not isinstance(run_seed, int | np.integer)
+                                     or run_seed < 0):
+            raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
+        self._rng = np.random.default_rng(params.seed if run_seed is None else [params.seed, int(run_seed)])
 
     def process(self, y) -> np.ndarray:
         """[s1, s2] (2, n) [m] plus noise; returns a new array."""

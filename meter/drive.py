@@ -22,9 +22,25 @@ is a PI controller placed so that the closed loop has a critically damped pole p
 omega_n = 2 pi f_bw: for the PLL Kp = 2 omega_n - sigma, Ki = omega_n^2 (Delta = Kp e + Ki int e,
 [rad/s per rad]); for the amplitude loop Kp = (2 omega_n / sigma - 1) / |H|, Ki = omega_n^2 / (sigma |H|)
 [N m per m]. (Cancelling the plant pole with the PI zero instead would leave a mode that decays with
-sigma only, ~0.9 s, whenever the start is not exactly steady.) Start-up values come from the model
-(:func:`actuation_resonance`): the PLL starts at the model's resonance and G at its steady-state value
-|y_act|_set / |H|.
+sigma only, ~0.9 s, whenever the start is not exactly steady.)
+
+Start-up (``startup = "sweep"``, the default), as meter electronics start a tube they do not know:
+
+1. sweep: from rest, a stepped linear chirp of constant moment amplitude (the design plant's
+   steady-state moment times ``sweep_moment_factor``) from f3_nom (1 - w) to f3_nom (1 + w), one
+   frequency per control period, over ``sweep_time_s`` (w = ``search_half_width``; f3_nom from the
+   design, i.e. the NOMINAL model: the search range is the only thing the design sets);
+2. ring-down: moment off for ``ring_time_s``, so that the record holds the tube's whole response;
+3. from the recorded moment and y_act: H(f) = Y(f) / M(f) by FFT of the whole record (exact for a
+   linear tube whatever the sweep rate), the response peak within the range, and a one-mode rational fit
+   H ~ (b1 s + b0) / (s^2 + a1 s + a0) (Levy's linear least squares) over +-8 design half-widths
+   around it: the 90-degree point, |H| there, sigma = a1 / 2 and the polarity. These measured values
+   design both loops and set the start frequency and moment;
+4. lock: the loops run from the (nearly rung-down) state; they lock within ~2 s.
+
+The start-up lasts :func:`startup_samples` samples (sweep + ring-down, whole control periods); the
+outputs count as settled ``settle_time_s`` later. ``"steady_state"`` and ``"rest"`` skip the search and
+design the loops from the plant passed in (which then has to be the tube's own: library tests only).
 """
 
 from __future__ import annotations
@@ -48,6 +64,15 @@ RESONANCE_SEARCH_HALF_WIDTH = 0.05
 #: Loop bandwidths must stay below this fraction of the update rate fs / control_period_samples (the
 #: continuous-time design above ignores the one-period measurement delay).
 MAX_BANDWIDTH_FRACTION_OF_UPDATE_RATE = 0.1
+
+#: Start-up procedures of :class:`DriveParams`.
+STARTUPS = ("sweep", "steady_state", "rest")
+
+#: The start-up fit uses the FRF within this many design half-power half-widths (sigma / 2 pi) of the peak.
+FIT_HALF_WIDTHS = 8.0
+
+#: ... and at least this many FRF lines.
+FIT_MIN_LINES = 7
 
 
 @documented
@@ -79,13 +104,35 @@ class DriveParams:
     )
     lock_amplitude_tolerance: float = param(0.01, "-", "... | |y_act| / set-point - 1 | is below this.")
     settle_time_s: float = param(
-        1.0, "s", "Outputs count as valid (InstrumentBlock.settled) from this time after start on."
+        3.0, "s",
+        "Outputs count as valid (InstrumentBlock.settled) from this time after the end of the start-up "
+        "on (from rest the loops lock within ~2 s).",
     )
-    start_in_steady_state: bool = param(
-        True, "",
-        "true: the tube starts on its steady-state oscillation at the start frequency, as a meter that has "
-        "been running before the record starts; false: from rest (both loops then lock within ~2 s, also "
-        "from a start 1.3 Hz off the resonance).",
+    startup: str = param(
+        "sweep", "",
+        '"sweep": from rest, find the resonance from the signals (chirp over the search range, FFT of the '
+        'moment and y_act, one-mode fit), then lock, as meter electronics start up; "steady_state": start '
+        "on the steady-state oscillation of the plant passed in (the instrument's design model); \"rest\": "
+        "from rest with that plant's loop design. The last two know the tube from a model: library tests only.",
+    )
+    search_half_width: float = param(
+        0.1, "-",
+        "Sweep range f3_nom (1 +- this), f3_nom the design (nominal) model's actuation resonance: wide enough "
+        "for a built tube whose f3 is several % off the design (Table 1: 88.3 Hz built, 87.0 Hz model).",
+    )
+    sweep_time_s: float = param(
+        4.0, "s", "Length of the start-up chirp over the search range (stepped once per control period)."
+    )
+    ring_time_s: float = param(
+        4.0, "s",
+        "Moment off after the chirp, recorded with it: the tube rings down by exp(-sigma t) (~1 % after 4 s "
+        "at 88 Hz, zeta 0.002), so the FFT of the whole record sees its whole response; the record length "
+        "(sweep + ring) sets the FRF's resolution (1/8 s = 0.125 Hz).",
+    )
+    sweep_moment_factor: float = param(
+        1.0, "-",
+        "Moment amplitude of the chirp relative to the design plant's steady-state moment (a chirp stays "
+        "below the steady-state amplitude at resonance).",
     )
     def __post_init__(self) -> None:
         for name in (
@@ -105,8 +152,14 @@ class DriveParams:
         n = self.control_period_samples
         if not (isinstance(n, int) and not isinstance(n, bool) and n >= 2):
             raise ValueError(f"control_period_samples must be an integer >= 2, got {n!r}")
-        if not isinstance(self.start_in_steady_state, bool):
-            raise ValueError(f"start_in_steady_state must be a bool, got {self.start_in_steady_state!r}")
+        if self.startup not in STARTUPS:
+            raise ValueError(f"startup must be one of {STARTUPS}, got {self.startup!r}")
+        if not (isinstance(self.search_half_width, int | float) and 0 < self.search_half_width < 0.5):
+            raise ValueError(f"search_half_width must lie in (0, 0.5), got {self.search_half_width!r}")
+        for name in ("sweep_time_s", "ring_time_s", "sweep_moment_factor"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -189,6 +242,90 @@ def actuation_resonance(model: ModalModel, flow_kg_s: float = 0.0, fs_hz: float 
     )
 
 
+def startup_samples(params: DriveParams, fs_hz: float) -> int:
+    """Samples the start-up takes (sweep + ring-down, each rounded up to whole control periods); 0
+    unless ``params.startup == "sweep"``."""
+    if params.startup != "sweep":
+        return 0
+    n = params.control_period_samples
+    return n * (math.ceil(params.sweep_time_s * fs_hz / n) + math.ceil(params.ring_time_s * fs_hz / n))
+
+
+def sweep_range_hz(params: DriveParams, design: DrivePlant) -> tuple[float, float]:
+    """The start-up search range f3_nom (1 -+ ``search_half_width``) [Hz]."""
+    w = params.search_half_width
+    return design.frequency_hz * (1 - w), design.frequency_hz * (1 + w)
+
+
+def resonance_from_record(moment, y_act, fs_hz: float, band_hz: tuple[float, float],
+                          design: DrivePlant) -> DrivePlant:
+    """The actuation resonance measured from a start-up record (moment in, y_act out).
+
+    Parameters
+    ----------
+    moment, y_act : (n,) arrays
+        Drive moment M_act [N m] and measured y_act [m] over the whole record (the tube at rest before
+        it, rung down at its end).
+    fs_hz : float
+        Sample rate [Hz].
+    band_hz : (2,) floats
+        The swept range [Hz]: the response peak is searched there.
+    design : DrivePlant
+        The design (nominal) plant: its decay rate sets the fit window only.
+
+    Returns
+    -------
+    DrivePlant
+        The 90-degree point of the fitted one-mode response, |H| there, sigma = a1 / 2, the polarity.
+
+    Raises
+    ------
+    RuntimeError
+        No resonance inside the range (the peak at its edge, or the fitted resonance within a fit
+        window of an edge), or a fit without a damped resonance.
+    """
+    m = np.asarray(moment, dtype=float)
+    y = np.asarray(y_act, dtype=float)
+    f = np.fft.rfftfreq(m.size, 1.0 / fs_hz)
+    band = (f >= band_hz[0]) & (f <= band_hz[1])
+    idx = np.flatnonzero(band)
+    h = np.fft.rfft(y)[idx] / np.fft.rfft(m)[idx]
+    k = int(np.argmax(np.abs(h)))
+    half = max(FIT_HALF_WIDTHS * design.decay_rate_s / (2 * np.pi), 0.5 * FIT_MIN_LINES * (f[1] - f[0]))
+    if k in (0, idx.size - 1):
+        raise RuntimeError(f"drive start-up: no resonance of y_act/M_act inside the search range "
+                           f"[{band_hz[0]:.2f}, {band_hz[1]:.2f}] Hz (the peak is at its edge, {f[idx[k]]:.2f} Hz)")
+    f_peak = f[idx[k]]
+    near = np.abs(f[idx] - f_peak) <= half
+    w0 = 2 * np.pi * f_peak
+    s = 2j * np.pi * f[idx][near] / w0  # normalised Laplace variable
+    hn = h[near]
+    # Levy: a1 s H + a0 H - b1 s - b0 = -s^2 H, real unknowns [a1, a0, b1, b0].
+    cols = np.column_stack([s * hn, hn, -s, -np.ones_like(s)])
+    rhs = -(s**2) * hn
+    x, *_ = np.linalg.lstsq(np.vstack([cols.real, cols.imag]), np.concatenate([rhs.real, rhs.imag]), rcond=None)
+    a1, a0, b1, b0 = x
+    if not (a1 > 0 and a0 > 0):
+        raise RuntimeError(f"drive start-up: the fit near {f_peak:.2f} Hz gives no damped resonance")
+
+    def fitted(f_hz: float) -> complex:
+        sn = 2j * np.pi * f_hz / w0
+        return complex((b1 * sn + b0) / (sn**2 + a1 * sn + a0))
+
+    fn = math.sqrt(a0) * f_peak
+    if not (band_hz[0] + half <= fn <= band_hz[1] - half):
+        raise RuntimeError(f"drive start-up: no resonance of y_act/M_act inside the search range "
+                           f"[{band_hz[0]:.2f}, {band_hz[1]:.2f}] Hz (the fit puts it at {fn:.2f} Hz)")
+    polarity = 1 if fitted(fn).imag < 0 else -1
+    lo, hi = f_peak - half, f_peak + half
+    try:
+        f_res = optimize.brentq(lambda fr: (polarity * fitted(fr)).real, lo, hi, xtol=1e-9, rtol=1e-14)
+    except ValueError:
+        f_res = fn
+    return DrivePlant(frequency_hz=float(f_res), gain_m_per_n_m=abs(fitted(f_res)),
+                      decay_rate_s=float(0.5 * a1 * w0), polarity=polarity)
+
+
 @dataclass(frozen=True)
 class DriveSegment:
     """The drive over the next samples of the current control period (see :meth:`Drive.next_segment`).
@@ -228,7 +365,7 @@ class DriveStatus:
 
 
 class Drive:
-    """The drive controller: reference phase, drive moment and the two loops.
+    """The drive controller: reference phase, drive moment, the start-up search and the two loops.
 
     Use: take :meth:`next_segment` (never crossing a control-period boundary), apply its moment to the
     tube, then hand the measured y_act over the same samples to :meth:`observe`; at the end of each
@@ -240,9 +377,13 @@ class Drive:
     fs_hz : float
         Sample rate [Hz].
     plant : DrivePlant
-        From :func:`actuation_resonance` on the instrument's model (with ``fs_hz``).
+        The design plant, from :func:`actuation_resonance` on the design (nominal) model with ``fs_hz``.
+        With ``startup = "sweep"`` it sets only the search range, the sweep moment and the fit window;
+        the loops are designed from the measured plant (:attr:`measured_plant`). Otherwise it designs
+        the loops directly.
     initial_frequency_hz : float, optional
-        Start frequency of the PLL [Hz]; default ``plant.frequency_hz``.
+        Start frequency of the PLL [Hz] (``"steady_state"``/``"rest"`` start-ups); default
+        ``plant.frequency_hz``.
     """
 
     def __init__(self, params: DriveParams, fs_hz: float, plant: DrivePlant, initial_frequency_hz=None):
@@ -258,34 +399,60 @@ class Drive:
         if not (np.isfinite(f0) and 0 < f0 < fs_hz / 2):
             raise ValueError(f"initial_frequency_hz must lie in (0, fs/2), got {f0}")
         self.params = params
-        self.plant = plant
+        self.design_plant = plant
         self.fs_hz = float(fs_hz)
         self._period = params.control_period_samples
         self._t_period = params.control_period_samples / self.fs_hz
-        sigma = plant.decay_rate_s
+        self._check_bandwidths(plant)
+        self._arange = np.arange(self._period, dtype=float)
+        self.startup_samples = startup_samples(params, self.fs_hz)
+        self.measured_plant: DrivePlant | None = None
+        self._phase0 = 0.0  # reference phase at the start of the current period [rad]
+        self._sample = 0
+        self._acc = [0.0] * 5  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
+        if self.startup_samples:
+            self.sweep_range_hz = sweep_range_hz(params, plant)
+            n_sweep = math.ceil(params.sweep_time_s * self.fs_hz / self._period)
+            lo, hi = self.sweep_range_hz
+            self._sweep_f = lo + (hi - lo) * (np.arange(n_sweep) + 0.5) / n_sweep
+            self._record_m = np.zeros(self.startup_samples)
+            self._record_y = np.zeros(self.startup_samples)
+            self._sweep_moment = params.sweep_moment_factor * params.amplitude_m / plant.gain_m_per_n_m
+            self.plant = plant
+            self._design_loops(plant, float(self._sweep_f[0]))
+            self._gain = self._sweep_moment
+        else:
+            self.plant = plant
+            self._design_loops(plant, f0)
+        self._status = DriveStatus(0, self.frequency_hz, float("nan"), float("nan"), self._gain, False)
+
+    def _check_bandwidths(self, plant: DrivePlant) -> None:
         for name in ("pll_bandwidth_hz", "amplitude_bandwidth_hz"):
-            if 4 * np.pi * getattr(params, name) <= sigma:
-                raise ValueError(
-                    f"{name} = {getattr(params, name)} Hz is below sigma/(4 pi) = {sigma / (4 * np.pi):.4g} Hz"
-                )
-        w_pll = 2 * np.pi * params.pll_bandwidth_hz
-        w_amp = 2 * np.pi * params.amplitude_bandwidth_hz
+            if 4 * np.pi * getattr(self.params, name) <= plant.decay_rate_s:
+                raise ValueError(f"{name} = {getattr(self.params, name)} Hz is below sigma/(4 pi) = "
+                                 f"{plant.decay_rate_s / (4 * np.pi):.4g} Hz")
+
+    def _design_loops(self, plant: DrivePlant, f0_hz: float) -> None:
+        """PI gains from ``plant`` (module docstring), loop states at ``f0_hz`` and the steady moment."""
+        p = self.params
+        sigma = plant.decay_rate_s
+        w_pll = 2 * np.pi * p.pll_bandwidth_hz
+        w_amp = 2 * np.pi * p.amplitude_bandwidth_hz
         self._kp_pll = 2 * w_pll - sigma
         self._ki_pll = w_pll**2
         self._kp_amp = (2 * w_amp / sigma - 1) / plant.gain_m_per_n_m
         self._ki_amp = w_amp**2 / (sigma * plant.gain_m_per_n_m)
-        self.steady_state_moment_n_m = params.amplitude_m / plant.gain_m_per_n_m
-        self._g_max = params.max_moment_factor * self.steady_state_moment_n_m
-        self._arange = np.arange(self._period, dtype=float)
-        # Loop states.
-        self._omega_int = 2 * np.pi * f0  # PLL integrator [rad/s]
+        self.steady_state_moment_n_m = p.amplitude_m / plant.gain_m_per_n_m
+        self._g_max = p.max_moment_factor * self.steady_state_moment_n_m
+        self._omega_int = 2 * np.pi * f0_hz  # PLL integrator [rad/s]
         self._omega = self._omega_int  # frequency used in the current period [rad/s]
         self._g_int = self.steady_state_moment_n_m
         self._gain = self.steady_state_moment_n_m
-        self._phase0 = 0.0  # reference phase at the start of the current period [rad]
-        self._sample = 0
-        self._acc = [0.0] * 5  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
-        self._status = DriveStatus(0, f0, float("nan"), float("nan"), self._gain, False)
+
+    @property
+    def starting(self) -> bool:
+        """True while the start-up search (sweep and ring-down) runs."""
+        return self._sample < self.startup_samples
 
     # ------------------------------------------------------------------ state
     @property
@@ -342,6 +509,10 @@ class Drive:
         y = np.asarray(y_act, dtype=float)
         if y.shape != segment.phase.shape:
             raise ValueError(f"y_act must have shape ({segment.length},), got {y.shape}")
+        if self.starting:
+            sl = slice(self._sample, self._sample + segment.length)
+            self._record_m[sl] = segment.moment
+            self._record_y[sl] = y
         sn, cs = segment.sin, segment.cos
         acc = self._acc
         acc[0] += float(np.dot(sn, y))
@@ -364,6 +535,9 @@ class Drive:
         error = math.atan2(a, b)
         # Advance the reference phase with the frequency used in the period just ended.
         self._phase0 = math.fmod(self._phase0 + self._omega * self._t_period, 2 * math.pi)
+        if self.startup_samples and self._sample <= self.startup_samples:
+            self._startup_step(amplitude, error)
+            return
         if amplitude >= PLL_MIN_AMPLITUDE_FRACTION * p.amplitude_m:
             self._omega_int += self._ki_pll * self._t_period * error
             self._omega = self._omega_int + self._kp_pll * error
@@ -378,3 +552,20 @@ class Drive:
             and abs(amplitude / p.amplitude_m - 1) < p.lock_amplitude_tolerance
         )
         self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self._gain, locked)
+
+    def _startup_step(self, amplitude: float, error: float) -> None:
+        """Next period of the sweep / ring-down; at its end, measure the plant and start the loops."""
+        k = self._sample // self._period  # periods done
+        if k < self._sweep_f.size:
+            self._omega = 2 * np.pi * float(self._sweep_f[k])
+            self._gain = self._sweep_moment
+        elif self._sample < self.startup_samples:
+            self._gain = 0.0  # ring-down
+        else:
+            measured = resonance_from_record(self._record_m, self._record_y, self.fs_hz, self.sweep_range_hz,
+                                             self.design_plant)
+            self._check_bandwidths(measured)
+            self.measured_plant = self.plant = measured
+            self._design_loops(measured, measured.frequency_hz)
+            self._record_m = self._record_y = np.empty(0)
+        self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self._gain, False)

@@ -110,7 +110,13 @@ class MeterInstrument:
     flow_kg_s : float
         The true mass flow through the tube at start [kg/s].
     initial_frequency_hz : float, optional
-        PLL start frequency [Hz]; default: the model's (sampled) actuation resonance at ``flow_kg_s``.
+        PLL start frequency [Hz] for the model-based start-ups; default: the design model's (sampled)
+        actuation resonance at ``flow_kg_s``.
+    design_model : ModalModel, optional
+        The model the electronics are designed from (the nominal model: it sets the drive's start-up
+        search range and sweep moment, :mod:`meter.drive`); default ``model_as_built`` (library tests).
+    noise_seed : int, optional
+        The run's seed for the sensor noise (:class:`~meter.as_built.SensorNoise` ``run_seed``).
     """
 
     def __init__(
@@ -124,21 +130,32 @@ class MeterInstrument:
         sensitivity_rad_s_per_kg: float,
         flow_kg_s: float = 0.0,
         initial_frequency_hz: float | None = None,
+        design_model: ModalModel | None = None,
+        noise_seed: int | None = None,
     ):
         self.model = model_as_built
         self.fs_hz = float(fs_hz)
         self._sim_casing = ModalSimulator(model_as_built, fs_hz, flow_kg_s)
         self._sim_drive = ModalSimulator(model_as_built, fs_hz, flow_kg_s)
-        self.plant = actuation_resonance(model_as_built, flow_kg_s, fs_hz)
-        self._drive = Drive(drive, fs_hz, self.plant, initial_frequency_hz)
-        self._noise = SensorNoise(sensors, fs_hz)
+        design = model_as_built if design_model is None else design_model
+        self._drive = Drive(drive, fs_hz, actuation_resonance(design, flow_kg_s, fs_hz), initial_frequency_hz)
+        self._noise = SensorNoise(sensors, fs_hz, noise_seed)
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
-        self.valid_from_sample = math.ceil(drive.settle_time_s * self.fs_hz)
+        self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
-        if drive.start_in_steady_state:
+        if drive.startup == "steady_state":
             self._sim_drive.set_sinusoid_steady_state(
                 self._drive.moment_amplitude, self._drive.period_phase, self._drive.step_rad
             )
+
+    @property
+    def plant(self):
+        """The drive's plant: the measured one after a sweep start-up, else the design plant."""
+        return self._drive.plant
+
+    @property
+    def drive(self) -> Drive:
+        return self._drive
 
     @property
     def sensitivity_rad_s_per_kg(self) -> float:

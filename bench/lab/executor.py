@@ -36,6 +36,7 @@ from bench.nodes.memory_bus import MemoryHub
 from bench.nodes.meter_node import MeterNode
 from bench.nodes.platform_node import PlatformNode
 from bench.nodes.frf_codec import decode_frf
+from bench.nodes.lines_codec import decode_lines
 from bench.runs.setup import Excitation, LabSetup, RunResult, RunSpec, StageTimes, run_setup
 from bench.transport.params import TransportParams
 from bench.transport.protocol import CommandError, RunState
@@ -115,6 +116,14 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
             if frf_id != run_id:
                 raise RunIncomplete(f"run incomplete: node estimator sent the FRF of run {frf_id!r}")
             result = replace(result, frf=frf)
+        if spec.excitation is Excitation.MULTISINE:
+            try:
+                lines_id, lines, _ = decode_lines(client.result_bytes(run_id, "lines"))
+            except (RuntimeError, ValueError, CommandError) as exc:
+                raise RunIncomplete(f"run incomplete: no line spectrum from node estimator: {exc}") from None
+            if lines_id != run_id:
+                raise RunIncomplete(f"run incomplete: node estimator sent the lines of run {lines_id!r}")
+            result = replace(result, lines=lines)
     except BaseException as exc:
         client.abort_all(run_id, f"run aborted by the client: {exc}")
         raise

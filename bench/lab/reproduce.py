@@ -31,7 +31,7 @@ from bench.nodes.rerun_bridge import RerunBridge
 from bench.report.lab_figures import fig8_transmissibility, fig9_psd_estimates, fig10_disturbance_psds
 from bench.report.model_figures import write_model_figures
 from bench.report.modal_figures import stabilisation_diagram
-from bench.report.tables import broadband_identification, campaign_tables
+from bench.report.tables import TABLE2_COLUMNS, broadband_identification, campaign_tables
 from bench.report.uff import write_frf_uff
 from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup, run_setup
 from meter.modal import CASING_AXES
@@ -122,9 +122,7 @@ def write_tables(out: Path, table1: dict[str, Any], table2: dict[str, Any]) -> l
     files = []
     for name, table, rows_key, cols in (
         ("table1", table1, "modes", TABLE1_COLUMNS),
-        ("table2", table2, "experiments", ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad",
-                                           "measured_norm", "model_norm", "paper_measured_norm",
-                                           "paper_model_norm")),
+        ("table2", table2, "experiments", TABLE2_COLUMNS),
     ):
         (out / f"{name}.json").write_text(json.dumps(table, indent=1) + "\n")
         with (out / f"{name}.csv").open("w", newline="") as fh:
@@ -196,6 +194,24 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     return outcome
 
 
+def _table2_design(t2: Mapping[str, Any]) -> list[str]:
+    """The Table 2 test design in words: line grid, start-up discard, run lengths."""
+    g = t2.get("line_grid")
+    lengths = sorted({r["run_length_s"] for r in t2["experiments"]})
+    out = [f"Excitation: **{t2['excitation']}**. Drive-on runs discard their first {t2['discard_s']:g} s: the "
+           "drive's start-up (a chirp over the nominal model's search range and its ring-down, from which the "
+           "resonance, |H| and the decay rate are measured) plus its settling time. Run lengths: "
+           f"{', '.join(f'{v:g}' for v in lengths)} s."]
+    if g is not None:
+        out.append(
+            f"Line grid (designed from the nominal model {g['designed_from']}): period {g['period_s']:g} s, "
+            f"lines every {g['line_spacing_hz']:.4g} Hz from {g['f_min_hz']:g} to {g['f_max_hz']:g} Hz "
+            f"({g['n_lines']} lines per direction); the narrowest nominal resonance (mode {g['narrowest_mode']}, "
+            f"2 zeta f = {g['narrowest_bandwidth_hz']:.4g} Hz) holds {g['lines_per_narrowest_bandwidth']:.3g} "
+            "line spacings. The measured part of each run is a whole number of periods (rounded up).")
+    return ["", *out]
+
+
 def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
     """The campaign report: what ran, the tables, the figures, the readings chosen."""
     t1, t2 = outcome.table1, outcome.table2
@@ -239,12 +255,16 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         "## Table 2: RMS phase error",
         "",
         "`measured_rms_rad` is the RMS of the instrument's Delta-phi; `model_rms_rad` is Eq. 29 with the nominal "
-        "model's transmissibility and drive frequency, the measured 6x6 casing-acceleration cross-spectrum, the "
-        "measured drive amplitude, and the demodulator's low-pass. Normalised by experiment 1's measured value.",
+        "model's transmissibility and drive frequency, the measured 6x6 casing-acceleration cross-spectrum (Welch), "
+        "the measured drive amplitude, and the demodulator's low-pass; `model_lines_rms_rad` is Eq. 29's line "
+        "form on the measured line amplitudes (whole periods, their 6x6 cross-powers), `lines_vs_welch` its "
+        "ratio to the Welch form. The `floor` row is the noise-floor run (drive on, platform quiet); "
+        "`model_with_floor_rad` = sqrt(model^2 + floor^2) with the measured floor. Normalised by experiment 1's "
+        "measured value.",
         "",
-        markdown_table(t2["experiments"], ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad",
-                                           "measured_norm", "model_norm", "paper_measured_norm",
-                                           "paper_model_norm")),
+        *_table2_design(t2),
+        "",
+        markdown_table(t2["experiments"], TABLE2_COLUMNS),
         "",
         "## Figures",
         "",
@@ -266,7 +286,8 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         f"- Demodulator low-pass: {lp.kind}, order {lp.order}, cut-off {lp.cutoff_hz:g} Hz (the paper's "
         "'10 Hz band-pass' read as the total bandwidth, Eq. 28); see `[meter.lowpass]`.",
         f"- Drive amplitude |y_act| set-point {setup.drive.amplitude_m:g} m; sensor noise "
-        f"{setup.sensors.noise_asd_m_per_rthz:g} m/sqrt(Hz), set so experiment 1 sits at the noise floor.",
+        f"{setup.sensors.noise_asd_m_per_rthz:g} m/sqrt(Hz), set so experiment 1 is noise-limited (model about "
+        "0.2 of measured, as in the paper); every run draws its own sensor and accelerometer noise.",
         "- Fig. 10's per-direction spectra are unpublished: a_z follows Table 2, a_y (the direction that "
         "dominates Delta-phi) is proportional to Table 2's model column, see `[experiments.table2]`.",
         "- Eq. 11's flow unit read as g/h (`[model.paper] flow_unit_kg_s`).",

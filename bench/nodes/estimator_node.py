@@ -16,7 +16,8 @@ order checks hold). At the end of the run it reports ``done`` and serves the
 :class:`~bench.runs.stages.EstimatorResult`: the whole of it as one block on the queryable
 ``estimator/result`` (:func:`encode_result`), its scalars as JSON on ``cmd/result``; in the broadband
 run the periodic FRF as a second block on the same queryable with ``"part": "frf"``
-(:mod:`bench.nodes.frf_codec`).
+(:mod:`bench.nodes.frf_codec`); in a Table 2 multi-sine run the casing accelerations' line amplitudes
+with ``"part": "lines"`` (:mod:`bench.nodes.lines_codec`).
 
 Nothing is mixed up silently: a gap, a block that does not fit the run, differing block boundaries
 between streams or more samples than the run has end the run with an error naming the stream.
@@ -35,11 +36,13 @@ from scipy import fft
 from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
 from bench.nodes.graph import GRAPH, Rate, Stream, StreamRates
 from bench.nodes.frf_codec import encode_frf
+from bench.nodes.lines_codec import encode_lines
 from bench.runs.broadband import FRF_OUTPUTS, periodic_frf_estimator
-from bench.runs.setup import Excitation
+from bench.runs.setup import Excitation, run_setup
 from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
 from bench.transport.codec import Block, Gap, decode_block, encode_block
 from bench.transport.protocol import RunState
+from estimator.line_spectrum import LineSpectrumEstimator
 from estimator.welch import CrossSpectrum, WelchParams
 from meter.modal import CASING_AXES
 
@@ -65,12 +68,17 @@ class EstimatorRun:
     """Alignment buffers, the estimator stage and the PSD publisher of one run."""
 
     def __init__(self, psd_pub, req: RunRequest, rates: StreamRates):
-        setup = req.setup
-        periodic = None
+        setup = run_setup(req.setup, req.spec)  # the run's own discard (drive start-up) and length
+        periodic = lines = None
         if req.spec.excitation is Excitation.PERIODIC:
             # The test plan (period, lines, realisation boundaries) from the run's own config.
             periodic = periodic_frf_estimator(setup.experiments.broadband, setup.fs_hz)
-        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples, periodic)
+        if req.spec.excitation is Excitation.MULTISINE and setup.table2_grid is not None:
+            grid = setup.table2_grid
+            lines = LineSpectrumEstimator(setup.fs_hz, grid.period_samples(setup.fs_hz), grid.bins(),
+                                          len(CASING_AXES))
+        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples, periodic,
+                                    lines)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation
@@ -264,8 +272,12 @@ class EstimatorNode(RunNode):
         got_id, res = self._result(run_id)
         if part is None or part == "spectrum":
             return encode_result(res, got_id)
+        if part == "lines":
+            if res.lines is None:
+                raise ValueError(f"run {got_id} has no line spectrum (only Table 2's multi-sine runs have)")
+            return encode_lines(res.lines, got_id, CASING_AXES)
         if part != "frf":
-            raise ValueError(f"unknown result part {part!r} (spectrum, frf)")
+            raise ValueError(f"unknown result part {part!r} (spectrum, frf, lines)")
         if res.frf is None:
             raise ValueError(f"run {got_id} has no periodic FRF (only the broadband run has)")
         return encode_frf(res.frf, got_id, CASING_AXES, FRF_OUTPUTS)

@@ -17,7 +17,7 @@ from bench.runs.setup import LabSetup, RunResult
 from bench.config import build
 from bench.report.modal_id import ModalIdentification, identify_modes
 from bench.runs.broadband import FRF_OUTPUTS
-from estimator.rms_error import PhaseErrorParams, rms_phase_error
+from estimator.rms_error import PhaseErrorParams, rms_from_lines, rms_phase_error
 from estimator.transmissibility import FrequencyGridParams
 from estimator.welch import CrossSpectrum
 from meter import paper_data
@@ -114,50 +114,94 @@ def psd_matrix_for_eq29(cs: CrossSpectrum, f_range_hz: tuple[float, float]) -> t
     return cs.f_hz[keep], np.transpose(g, (1, 0, 2))
 
 
-def table2(setup: LabSetup, runs: Sequence[RunResult]) -> dict[str, Any]:
+TABLE2_COLUMNS = ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad", "model_with_floor_rad",
+                  "model_lines_rms_rad", "lines_vs_welch", "measured_norm", "model_norm", "paper_measured_norm",
+                  "paper_model_norm")
+"""Table 2's columns as written to CSV/Markdown (the JSON has every key)."""
+
+
+def _eq29_params(setup: LabSetup, drive_amplitude_m: float) -> tuple[PhaseErrorParams, FrequencyGridParams]:
+    base = build(PhaseErrorParams, setup.cfg["analysis"]["phase_error"], "analysis.phase_error")
+    grid = build(FrequencyGridParams, setup.cfg["analysis"]["transmissibility"], "analysis.transmissibility")
+    return PhaseErrorParams(drive_amplitude_m, setup.fs_hz, base.sidebands, base.grid), grid
+
+
+def table2_row(setup: LabSetup, run: RunResult) -> dict[str, Any]:
+    """One experiment's row: measured RMS Delta-phi, Eq. 29 on the Welch spectra and, for a multi-sine,
+    Eq. 29's line form on the measured line amplitudes (``lines_vs_welch`` = line form / Welch form)."""
+    est = run.estimate
+    params, grid = _eq29_params(setup, est.drive_amplitude_m)
+    f, phi = psd_matrix_for_eq29(est.spectrum, (grid.f_min_hz, grid.f_max_hz))
+    # F(nu) of Eq. 28 is centred on the model's own omega_3, as in the paper: the model predicts the
+    # error of a meter that is the model. (Centring it on the measured drive frequency instead
+    # evaluates the nominal T_ycor 1.3 Hz above its own mode 3, ~3.5 % low for this hardware.)
+    model = rms_phase_error(setup.nominal, f, phi, params, setup.lowpass,
+                            sensitivity_rad_s_per_kg=setup.sensitivity_rad_s_per_kg)
+    lines = None
+    if est.lines is not None:
+        keep = (est.lines.f_hz >= grid.f_min_hz) & (est.lines.f_hz <= grid.f_max_hz)
+        ls = est.lines
+        lines = rms_from_lines(setup.nominal, ls.f_hz[keep], ls.cross_power()[:, :, keep], params, setup.lowpass,
+                               sensitivity_rad_s_per_kg=setup.sensitivity_rad_s_per_kg)
+    a_z = est.spectrum.psd("a_z")
+    band = (est.spectrum.f_hz >= grid.f_min_hz) & (est.spectrum.f_hz <= grid.f_max_hz)
+    a_z_rms = float(np.sqrt(np.trapezoid(a_z[band], est.spectrum.f_hz[band])))
+    return {
+        "experiment": run.spec.experiment,
+        "run": run.spec.name,
+        "run_length_s": run.duration_s,
+        "a_z_rms_m_s2": a_z_rms,
+        "a_z_rms_target_m_s2": None if run.spec.casing_rms is None else float(run.spec.casing_rms[2]),
+        "measured_rms_rad": est.delta_phi_rms_rad,
+        "model_rms_rad": model.sigma_rad,
+        "model_lines_rms_rad": None if lines is None else lines.sigma_rad,
+        "lines_vs_welch": None if lines is None else lines.sigma_rad / model.sigma_rad,
+        "line_periods": None if est.lines is None else est.lines.n_periods,
+        "measured_flow_rms_kg_s": est.delta_phi_rms_rad / abs(setup.sensitivity_rad_s_per_kg),
+        "model_flow_rms_kg_s": model.flow_error_kg_s,
+        "drive_frequency_hz": est.drive_frequency_hz,
+        "drive_amplitude_m": est.drive_amplitude_m,
+    }
+
+
+def table2(setup: LabSetup, runs: Sequence[RunResult], floor: RunResult | None = None) -> dict[str, Any]:
     """Table 2: measured RMS Delta-phi against the Eq. 29 estimate from the measured accelerations.
 
     Eq. 29 uses the nominal model's transmissibility and drive frequency, the instrument's measured drive
-    amplitude |y_act|, the demodulator's low-pass filter, and the measured 6x6 acceleration cross-spectrum.
+    amplitude |y_act|, the demodulator's low-pass filter, and the measured 6x6 acceleration cross-spectrum
+    (and, in multi-sine runs, the line form on the measured line amplitudes beside it). ``floor``, the
+    noise-floor run (drive on, platform quiet), gives a row of its own (experiment ``"floor"``) and the
+    column ``model_with_floor_rad`` = sqrt(model^2 + floor^2) of every row, the floor being measured.
     """
-    base = build(PhaseErrorParams, setup.cfg["analysis"]["phase_error"], "analysis.phase_error")
-    grid = build(FrequencyGridParams, setup.cfg["analysis"]["transmissibility"], "analysis.transmissibility")
-    rows = []
-    for run in runs:
-        est = run.estimate
-        f, phi = psd_matrix_for_eq29(est.spectrum, (grid.f_min_hz, grid.f_max_hz))
-        params = PhaseErrorParams(est.drive_amplitude_m, setup.fs_hz, base.sidebands, base.grid)
-        # F(nu) of Eq. 28 is centred on the model's own omega_3, as in the paper: the model predicts the
-        # error of a meter that is the model. (Centring it on the measured drive frequency instead
-        # evaluates the nominal T_ycor 1.3 Hz above its own mode 3, ~3.5 % low for this hardware.)
-        model = rms_phase_error(setup.nominal, f, phi, params, setup.lowpass,
-                                sensitivity_rad_s_per_kg=setup.sensitivity_rad_s_per_kg)
-        a_z = est.spectrum.psd("a_z")
-        band = (est.spectrum.f_hz >= grid.f_min_hz) & (est.spectrum.f_hz <= grid.f_max_hz)
-        a_z_rms = float(np.sqrt(np.trapezoid(a_z[band], est.spectrum.f_hz[band])))
-        rows.append({
-            "experiment": run.spec.experiment,
-            "a_z_rms_m_s2": a_z_rms,
-            "a_z_rms_target_m_s2": float(run.spec.casing_rms[2]),
-            "measured_rms_rad": est.delta_phi_rms_rad,
-            "model_rms_rad": model.sigma_rad,
-            "measured_flow_rms_kg_s": est.delta_phi_rms_rad / abs(setup.sensitivity_rad_s_per_kg),
-            "model_flow_rms_kg_s": model.flow_error_kg_s,
-            "drive_frequency_hz": est.drive_frequency_hz,
-            "drive_amplitude_m": est.drive_amplitude_m,
-        })
-    ref = rows[0]["measured_rms_rad"] if rows else float("nan")
+    rows = [table2_row(setup, run) for run in runs]
+    floor_rad = None
+    if floor is not None:
+        floor_rad = floor.estimate.delta_phi_rms_rad
+        rows.append({**table2_row(setup, floor), "experiment": "floor"})
+    ref = rows[0]["measured_rms_rad"] if runs else float("nan")
     paper = {int(e): (float(m), float(p)) for e, m, p in zip(
         paper_data.TABLE2_EXPERIMENT, paper_data.TABLE2_MEASURED_NORM, paper_data.TABLE2_MODEL_NORM, strict=True)}
     for r in rows:
+        r["model_with_floor_rad"] = None if floor_rad is None else float(np.hypot(r["model_rms_rad"], floor_rad))
         r["measured_norm"] = r["measured_rms_rad"] / ref
         r["model_norm"] = r["model_rms_rad"] / ref
+        r["model_with_floor_norm"] = None if floor_rad is None else r["model_with_floor_rad"] / ref
         r["paper_measured_norm"], r["paper_model_norm"] = paper.get(r["experiment"], (None, None))
-    return {"model": setup.nominal.name, "normalised_by": "experiment 1 measured_rms_rad", "experiments": rows}
+    grid = setup.table2_grid
+    design = None if grid is None else {
+        "period_s": grid.period_s, "line_spacing_hz": grid.spacing_hz, "f_min_hz": grid.f_min_hz,
+        "f_max_hz": grid.f_max_hz, "n_lines": int(grid.frequencies_hz().size),
+        "narrowest_mode": grid.narrowest_mode, "narrowest_bandwidth_hz": grid.narrowest_bandwidth_hz,
+        "lines_per_narrowest_bandwidth": grid.lines_per_bandwidth, "designed_from": setup.nominal.name}
+    return {"model": setup.nominal.name, "normalised_by": "experiment 1 measured_rms_rad",
+            "excitation": setup.experiments.table2.excitation, "line_grid": design,
+            "discard_s": setup.drive_on_discard_samples / setup.fs_hz,
+            "noise_floor_rad": floor_rad, "experiments": rows}
 
 
 def campaign_tables(setup: LabSetup, results: Mapping[str, RunResult],
                     ident: ModalIdentification | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Table 1 (from the broadband run) and Table 2 (from the table2 runs, in order)."""
+    """Table 1 (from the broadband run) and Table 2 (from the table2 runs, in order, and the noise floor)."""
     t2_runs = sorted((r for r in results.values() if r.spec.kind == "table2"), key=lambda r: r.spec.experiment)
-    return table1(setup, results["broadband"], ident), table2(setup, t2_runs)
+    floor = next((r for r in results.values() if r.spec.kind == "noise_floor"), None)
+    return table1(setup, results["broadband"], ident), table2(setup, t2_runs, floor)

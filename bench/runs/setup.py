@@ -6,7 +6,10 @@ Runs (``[experiments]``):
 * ``broadband``: an orthogonal periodic multi-sine in all six force directions, drive off (Fig. 9,
   Table 1); its length is its schedule's (:mod:`bench.runs.broadband`, :func:`run_setup`);
 * ``table2_<k>``: disturbances in all six directions at the five levels of Table 2, drive on, Delta-phi
-  measured (Table 2).
+  measured (Table 2): by default a periodic multi-sine on the line grid designed from the nominal model
+  (:mod:`bench.runs.table2`), whole periods measured after the drive's start-up;
+* ``table2_floor``: the noise-floor run, drive on, platform quiet (zero force): its Delta-phi is the
+  meter's own floor, a row of Table 2.
 
 Everything a run needs is built from the config here; its outcome (:class:`RunResult`) holds only what the
 estimator measured from the signals.
@@ -26,12 +29,13 @@ from bench.config import ConfigError, build
 from bench.experiment_params import ExperimentsParams
 from bench.runs.broadband import PeriodicForces, broadband_plan
 from bench.runs.models import nominal_model
+from bench.runs.table2 import LineGrid, design_line_grid, measured_periods
 from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
 from estimator.welch import WelchParams
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
 from meter.coriolis_modes import sensitivity_harmonic
 from meter.demodulator import DemodulatorParams
-from meter.drive import DriveParams
+from meter.drive import DriveParams, startup_samples
 from meter.instrument import MeterInstrument
 from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
@@ -51,6 +55,8 @@ class RunKind(enum.StrEnum):
     """All six directions, drive off (Fig. 9, Table 1)."""
     TABLE2 = "table2"
     """A disturbance level of Table 2, drive on (Delta-phi measured)."""
+    NOISE_FLOOR = "noise_floor"
+    """Drive on, platform quiet: the Delta-phi noise floor (a row of Table 2)."""
 
 
 class Excitation(enum.StrEnum):
@@ -163,6 +169,15 @@ class LabSetup:
     nominal: ModalModel
     as_built: ModalModel
     sensitivity_rad_s_per_kg: float
+    table2_grid: LineGrid | None = None
+    """Table 2's multi-sine lines (None with a random Table 2 excitation)."""
+
+    @property
+    def drive_on_discard_samples(self) -> int:
+        """Samples left out of a drive-on run: the drive's start-up (sweep and ring-down) and its
+        settling time, at least ``discard_samples``."""
+        return max(self.discard_samples,
+                   startup_samples(self.drive, self.fs_hz) + math.ceil(self.drive.settle_time_s * self.fs_hz))
 
 
 def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_size: int | None = None) -> LabSetup:
@@ -199,6 +214,15 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     hardware_base = nominal_model(cfg, cfg["meter"]["hardware_model"])
     as_built = as_built_model(hardware_base, build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built"))
     drive = build(DriveParams, cfg["meter"]["drive"], "meter.drive")
+    grid = None
+    if ex.table2.excitation == "multisine":
+        try:
+            grid = design_line_grid(ex.table2, nominal)
+            grid.period_samples(fs)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        if grid.f_max_hz >= fs / 2:
+            raise ConfigError(f"experiments.table2.f_max_hz = {grid.f_max_hz} Hz is not below Nyquist ({fs / 2} Hz)")
     return LabSetup(
         cfg=cfg, experiments=ex, fs_hz=fs, duration_s=duration, block_size=block, discard_samples=discard,
         flow_kg_s=ex.flow_kg_s, platform=platform, excitation=excitation, welch=welch,
@@ -209,6 +233,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
         # The instrument's calibration constant S (Eq. 20) is the nominal model's, as a maker would
         # calibrate from the design; the as-built tube's true S differs slightly.
         sensitivity_rad_s_per_kg=sensitivity_harmonic(nominal),
+        table2_grid=grid,
     )
 
 
@@ -235,6 +260,9 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
         seed = rnd.seed + t2.seed_stride * (k + 1)
         force = random_force_levels(gains, target) if gains is not None else None
         runs.append(RunSpec(f"table2_{k + 1}", RunKind.TABLE2, True, excitation, force, target, seed, k + 1))
+    # The noise floor: drive on, zero force (its own seed, so its own noise realisation).
+    runs.append(RunSpec("table2_floor", RunKind.NOISE_FLOOR, True, Excitation.RANDOM, np.zeros(6), None,
+                        rnd.seed + t2.seed_stride * (len(t2.a_z_rms_m_s2) + 1)))
     return runs
 
 
@@ -242,10 +270,21 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
 def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
     """``setup`` with the run's own length: the broadband schedule's for a periodic run (R (transient +
     P) T, whatever ``duration_s``), ``setup`` itself otherwise."""
-    if spec.excitation is not Excitation.PERIODIC:
+    if spec.excitation is Excitation.PERIODIC:
+        plan = broadband_plan(setup.experiments.broadband, setup.fs_hz)
+        return replace(setup, duration_s=plan.n_samples / setup.fs_hz)
+    if not spec.drive_on:
         return setup
-    plan = broadband_plan(setup.experiments.broadband, setup.fs_hz)
-    return replace(setup, duration_s=plan.n_samples / setup.fs_hz)
+    # Drive on: the start-up is discarded; a Table 2 multi-sine is measured over whole periods.
+    discard = setup.drive_on_discard_samples
+    n = int(round(setup.duration_s * setup.fs_hz))
+    if spec.kind in (RunKind.TABLE2, RunKind.NOISE_FLOOR) and setup.table2_grid is not None:
+        per = setup.table2_grid.period_samples(setup.fs_hz)
+        n = discard + per * measured_periods(max(n - discard, 0) / per, 1.0)
+    elif n <= discard:
+        raise ConfigError(f"a drive-on run of {setup.duration_s:g} s is not longer than the drive's start-up "
+                          f"and settling ({discard / setup.fs_hz:g} s)")
+    return replace(setup, duration_s=n / setup.fs_hz, discard_samples=discard)
 
 
 def force_source(setup: LabSetup, spec: RunSpec):
@@ -255,16 +294,29 @@ def force_source(setup: LabSetup, spec: RunSpec):
                             setup.fs_hz)
         return ms, ms.crest_factor
     if spec.excitation == "multisine":
-        ms = flat_casing_multisine(setup.platform, setup.excitation.multisine, spec.casing_rms, setup.fs_hz)
+        grid = setup.table2_grid
+        if grid is None:
+            raise ConfigError("a multi-sine Table 2 run needs experiments.table2.excitation = \"multisine\"")
+        # Table 2's periodic multi-sine on its designed grid, the run's own phases. Stand-in shaping
+        # through the inverse platform model until the shaker controller generates the drive.
+        lines = replace(setup.excitation.multisine, f_min_hz=grid.f_min_hz, f_max_hz=grid.f_max_hz,
+                        line_spacing_hz=grid.spacing_hz, period_s=grid.period_s, phase_kind="random",
+                        rephase_every_period=False, seed=int(spec.seed))
+        ms = flat_casing_multisine(setup.platform, lines, spec.casing_rms, setup.fs_hz)
         return ms, ms.crest_factor
     return RandomForces(setup.excitation.random, spec.force_rms, setup.fs_hz, spec.seed), None
 
 
 def make_platform_stage(setup: LabSetup, spec: RunSpec) -> tuple[PlatformStage, np.ndarray | None]:
     forces, crest = force_source(setup, spec)
-    stage = PlatformStage(make_platform(setup.platform, setup.fs_hz),
-                          AccelerometerArray(setup.platform.accelerometer, setup.fs_hz), forces)
+    acc = replace(setup.platform.accelerometer, seed=run_noise_seed(setup.platform.accelerometer.seed, spec.seed))
+    stage = PlatformStage(make_platform(setup.platform, setup.fs_hz), AccelerometerArray(acc, setup.fs_hz), forces)
     return stage, crest
+
+
+def run_noise_seed(config_seed: int, run_seed: int) -> int:
+    """A noise seed from the config's seed and the run's: every run its own realisation."""
+    return int(np.random.SeedSequence([int(config_seed), int(run_seed)]).generate_state(1)[0])
 
 
 CASING_NOISE_STREAM = 1
@@ -278,7 +330,9 @@ def make_meter(setup: LabSetup, spec: RunSpec) -> MeterStep:
     casing = CasingAccelerometers(acc.noise_asd_m_s2_rthz, setup.fs_hz, [acc.seed, spec.seed, CASING_NOISE_STREAM])
     if not spec.drive_on:
         return DriveOffMeter(ModalSimulator(setup.as_built, setup.fs_hz, setup.flow_kg_s),
-                             SensorNoise(setup.sensors, setup.fs_hz), casing)
+                             SensorNoise(setup.sensors, setup.fs_hz, int(spec.seed)), casing)
+    # The electronics are designed from the nominal model (the drive's search range), never the truth.
     return DriveOnMeter(MeterInstrument(setup.as_built, setup.drive, setup.lowpass, setup.demodulator,
                                         setup.sensors, setup.fs_hz, setup.sensitivity_rad_s_per_kg,
-                                        setup.flow_kg_s), casing)
+                                        setup.flow_kg_s, design_model=setup.nominal,
+                                        noise_seed=int(spec.seed)), casing)

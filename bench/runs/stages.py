@@ -12,7 +12,9 @@ block size, so both give the same numbers.
   measured casing accelerations (Eq. 30) and [y_act, y_cor], and the RMS of Delta-phi, from the
   ``discard`` sample on; in the broadband run also the leakage-free periodic FRF from the casing
   accelerations to [y_act, y_cor, s1, s2] (:mod:`estimator.periodic_frf`, from sample 0: the estimator
-  skips each realisation's transient periods itself).
+  skips each realisation's transient periods itself); in a Table 2 multi-sine run also the casing
+  accelerations' line amplitudes over whole periods from the ``discard`` sample on
+  (:mod:`estimator.line_spectrum`: the line form of Eq. 29).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from estimator.line_spectrum import LineSpectrum, LineSpectrumEstimator
 from estimator.periodic_frf import PeriodicFrf, PeriodicFrfEstimator
 from estimator.phase_statistics import StreamingMoments, line_amplitude
 from estimator.welch import CrossSpectrum, WelchEstimator, WelchParams
@@ -143,6 +146,9 @@ class EstimatorResult:
     frf : PeriodicFrf or None
         The broadband run's periodic FRF (casing accelerations -> y_act, y_cor, s1, s2); None in the
         other runs.
+    lines : LineSpectrum or None
+        A Table 2 multi-sine run's measured casing-acceleration line amplitudes (whole periods after the
+        discard, :data:`~meter.modal.CASING_AXES` order); None in the other runs.
     """
 
     spectrum: CrossSpectrum
@@ -152,15 +158,19 @@ class EstimatorResult:
     drive_frequency_hz: float
     drive_amplitude_m: float
     frf: PeriodicFrf | None = None
+    lines: LineSpectrum | None = None
 
 
 class EstimatorStage:
     """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on, and the
-    periodic FRF from sample 0 when ``periodic`` is given (the broadband run)."""
+    periodic FRF from sample 0 when ``periodic`` is given (the broadband run), the casing accelerations'
+    line amplitudes from the ``discard_samples``-th sample on when ``lines`` is given (Table 2's
+    multi-sine)."""
 
     def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int,
-                 periodic: PeriodicFrfEstimator | None = None) -> None:
+                 periodic: PeriodicFrfEstimator | None = None, lines: LineSpectrumEstimator | None = None) -> None:
         self.periodic = periodic
+        self.lines = lines
         self.reconstruct = CasingReconstructor(platform)
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
         self.discard = int(discard_samples)
@@ -182,6 +192,8 @@ class EstimatorStage:
             y_act = 0.5 * (s1[start:] - s2[start:])
             y_cor = 0.5 * (s1[start:] + s2[start:])
             self.welch.process(np.vstack([a0, y_act[None], y_cor[None]]))
+            if self.lines is not None:
+                self.lines.process(a0)
             if drive_frequency_hz is not None:
                 self._f_sum += float(np.sum(drive_frequency_hz[start:]))
                 self._n_drive += n - start
@@ -201,5 +213,6 @@ class EstimatorStage:
             drive_frequency_hz=f_drive,
             drive_amplitude_m=line_amplitude(spectrum, "y_act", f_drive) if nd else float("nan"),
             frf=None if self.periodic is None else self.periodic.result(),
+            lines=None if self.lines is None or self.lines.periods_done == 0 else self.lines.result(),
         )
 

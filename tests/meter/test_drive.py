@@ -74,7 +74,7 @@ def _closed_loop(model, params, seconds, initial_frequency_hz=None):
 
 def test_pull_in_from_rest_at_the_nominal_frequency(as_built, drive_params):
     """From rest, starting at the model's 87.0 Hz, the loops lock on the as-built tube (88.3 Hz)."""
-    params = replace(drive_params, start_in_steady_state=False)
+    params = replace(drive_params, startup="rest")
     drive, history = _closed_loop(as_built, params, seconds=5.0, initial_frequency_hz=TABLE1_MODEL_HZ[2])
     final = history[-1]
     f_res = _discrete_resonance(as_built, drive.plant.polarity)
@@ -93,7 +93,7 @@ def test_pull_in_from_rest_at_the_nominal_frequency(as_built, drive_params):
 def test_steady_state_start_holds(as_built, drive_params):
     """Started at the model's sampled resonance with the model's moment, the loops do not move."""
     plant = actuation_resonance(as_built, fs_hz=FS_HZ)
-    drive = Drive(drive_params, FS_HZ, plant)
+    drive = Drive(replace(drive_params, startup="steady_state"), FS_HZ, plant)
     sim = ModalSimulator(as_built, FS_HZ, outputs="act_cor")
     sim.set_sinusoid_steady_state(drive.moment_amplitude, drive.period_phase, drive.step_rad)
     n = drive_params.control_period_samples
@@ -129,6 +129,10 @@ def test_params_are_validated(cfg, drive_params, as_built):
         build(DriveParams, {**table, "amplitude_m": -1.0}, "meter.drive")
     with pytest.raises(ConfigError, match="control_period_samples"):
         build(DriveParams, {**table, "control_period_samples": 0}, "meter.drive")
+    with pytest.raises(ConfigError, match="startup"):
+        build(DriveParams, {**table, "startup": "guess"}, "meter.drive")
+    with pytest.raises(ConfigError, match="search_half_width"):
+        build(DriveParams, {**table, "search_half_width": 0.0}, "meter.drive")
     fast = replace(drive_params, pll_bandwidth_hz=50.0)
     with pytest.raises(ValueError, match="update rate"):
         Drive(fast, FS_HZ, actuation_resonance(as_built))

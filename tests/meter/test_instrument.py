@@ -47,14 +47,16 @@ def parts(cfg):
     )
 
 
-def make(as_built, parts, flow, noise=True, **changes):
+def make(as_built, parts, flow, noise=True, design=None, **changes):
+    """The instrument; by default started on its own steady state (the demodulator tests), with
+    ``startup="sweep"`` and a ``design`` model as the bench runs it."""
     p = dict(parts)
     if not noise:
         p["sensors"] = replace(p["sensors"], noise_asd_m_per_rthz=0.0)
-    if changes:
-        p["drive"] = replace(p["drive"], **changes)
+    p["drive"] = replace(p["drive"], **{"startup": "steady_state", "settle_time_s": 1.0, **changes})
     s = sensitivity(as_built, actuation_resonance(as_built).frequency_hz)
-    return MeterInstrument(as_built, fs_hz=FS_HZ, sensitivity_rad_s_per_kg=s, flow_kg_s=flow, **p)
+    return MeterInstrument(as_built, fs_hz=FS_HZ, sensitivity_rad_s_per_kg=s, flow_kg_s=flow, design_model=design,
+                           **p)
 
 
 def run(inst, a0, block):
@@ -85,6 +87,19 @@ def test_as_built_model_rows(nominal, cfg):
     np.testing.assert_array_equal(m.b_act, nominal.b_act)
     with pytest.raises(ConfigError, match="damping_ratios"):
         build(AsBuiltParams, {**cfg["meter"]["as_built"], "damping_ratios": [0.002] * 7}, "meter.as_built")
+
+
+def test_every_run_seed_draws_its_own_sensor_noise(cfg):
+    p = build(SensorNoiseParams, cfg["meter"]["sensors"], "meter.sensors")
+    a, b = (SensorNoise(p, FS_HZ, run_seed=k).process(np.zeros((2, 24000))) for k in (1, 2))
+    again = SensorNoise(p, FS_HZ, run_seed=1).process(np.zeros((2, 24000)))
+    np.testing.assert_array_equal(a, again)
+    # Independent realisations: the correlation of 24000 samples scatters by 1/sqrt(24000) = 0.006.
+    assert abs(np.corrcoef(a[0], b[0])[0, 1]) < 0.03
+    other_config_seed = SensorNoise(replace(p, seed=p.seed + 1), FS_HZ, run_seed=1).process(np.zeros((2, 24000)))
+    assert abs(np.corrcoef(a[0], other_config_seed[0])[0, 1]) < 0.03
+    with pytest.raises(ValueError, match="run_seed"):
+        SensorNoise(p, FS_HZ, run_seed=-1)
 
 
 def test_sensor_noise_rms_and_block_invariance(cfg):
@@ -181,3 +196,54 @@ def test_bad_input_raises(as_built, parts):
         inst.process(np.zeros((7, 100)))
     with pytest.raises(ValueError, match="flow"):
         inst.set_flow(float("inf"))
+
+
+# ---------------------------------------------------------------------------------------------- start-up
+@pytest.mark.parametrize("f3_hz", [80.5, TABLE1_EXPERIMENT_HZ[2], 90.0, 94.0])
+def test_sweep_startup_finds_the_built_resonance_from_the_signals(nominal, cfg, parts, f3_hz):
+    """Designed from the nominal model (87.0 Hz), the drive measures a tube it was not told about."""
+    ab = build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built")
+    freqs = ab.natural_frequencies_hz.copy()
+    freqs[2] = f3_hz
+    tube = as_built_model(nominal, replace(ab, natural_frequencies_hz=freqs))
+    inst = make(tube, parts, 0.0, design=nominal, startup="sweep")
+    assert inst.drive.measured_plant is None
+    rng = np.random.default_rng(3)
+    a0 = 0.02 * rng.standard_normal((6, 24000))  # a shaking casing during the start-up
+    seconds = 14
+    for _ in range(seconds):
+        inst.process(a0)
+    truth = actuation_resonance(tube, fs_hz=FS_HZ)  # for the check only
+    got = inst.drive.measured_plant
+    # 8 s record, 0.125 Hz lines, one-mode fit: the 90-degree point within a few mHz, |H| and sigma ~1 %.
+    assert got.frequency_hz == pytest.approx(truth.frequency_hz, abs=5e-3)
+    assert got.gain_m_per_n_m == pytest.approx(truth.gain_m_per_n_m, rel=0.02)
+    assert got.decay_rate_s == pytest.approx(truth.decay_rate_s, rel=0.03)
+    assert got.polarity == truth.polarity
+    status = inst.status
+    assert status.locked and status.settled
+    assert status.drive_frequency_hz == pytest.approx(truth.frequency_hz, abs=5e-3)
+    assert status.amplitude_m == pytest.approx(parts["drive"].amplitude_m, rel=0.01)
+    p = inst.drive.params
+    assert inst.valid_from_sample == inst.drive.startup_samples + round(p.settle_time_s * FS_HZ)
+    assert inst.drive.startup_samples == round((p.sweep_time_s + p.ring_time_s) * FS_HZ)
+
+
+def test_sweep_startup_is_block_size_invariant(nominal, as_built, parts):
+    rng = np.random.default_rng(9)
+    a0 = 0.01 * rng.standard_normal((6, 24000 * 10))
+    outs = [run(make(as_built, parts, 0.0, design=nominal, startup="sweep"), a0, block)["delta_phi"]
+            for block in (24000, 1000, 240)]
+    for out in outs[1:]:
+        assert np.max(np.abs(out - outs[0])) < 1e-9 * np.max(np.abs(outs[0]))
+
+
+def test_sweep_startup_names_a_resonance_outside_its_search_range(nominal, cfg, parts):
+    ab = build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built")
+    freqs = ab.natural_frequencies_hz.copy()
+    freqs[2] = 100.0  # the search range is 87.0 Hz (1 +- 0.1)
+    inst = make(as_built_model(nominal, replace(ab, natural_frequencies_hz=freqs)), parts, 0.0, design=nominal,
+                startup="sweep")
+    with pytest.raises(RuntimeError, match="search range"):
+        for _ in range(9):
+            inst.process(np.zeros((6, 24000)))
