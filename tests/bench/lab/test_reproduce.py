@@ -11,7 +11,9 @@ from bench.lab.reproduce import reproduce
 
 SHORT = {"experiments": {"discard_s": 0.5,
                          "broadband": {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1,
-                                       "periods_per_realisation": 2}},
+                                       "periods_per_realisation": 2},
+                         "table2": {"period_s": 1.0}},
+         "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}},
          "analysis": {"transmissibility": {"n_points": 2000}}}
 DURATION_S = 2.5  # given as --duration would give it: config.toml must say so
 
@@ -52,10 +54,16 @@ def test_table_schemas(outcome):
         assert m["identified"] == (m["reason"] is None) == (m["experiment_hz"] is not None)
     assert t1["frf"]["run_length_s"] == 9.0
     t2 = json.loads((out / "table2.json").read_text())
-    assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5]
+    assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5, "floor"]
+    floor = t2["noise_floor_rad"]
     for e in t2["experiments"]:
-        assert {"experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad", "measured_norm", "model_norm",
+        assert {"experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad", "model_with_floor_rad",
+                "model_lines_rms_rad", "lines_vs_welch", "run_length_s", "measured_norm", "model_norm",
                 "paper_measured_norm", "paper_model_norm"} <= set(e)
+        assert e["model_with_floor_rad"] == pytest.approx((e["model_rms_rad"] ** 2 + floor**2) ** 0.5)
+        assert e["run_length_s"] == 4.5  # 3.5 s start-up and settling + one 1 s period
+    assert t2["experiments"][-1]["measured_rms_rad"] == floor
+    assert t2["line_grid"]["period_s"] == 1.0
     assert t2["experiments"][0]["measured_norm"] == 1.0
 
 

@@ -34,7 +34,10 @@ def test_default_schedule_and_run_length():
     setup = lab_setup(load_config(), duration_s=10.0)
     runs = {r.name: r for r in campaign_runs(setup)}
     assert run_setup(setup, runs["broadband"]).duration_s == 216.0
-    assert run_setup(setup, runs["table2_1"]) is setup  # the other runs keep --duration
+    assert run_setup(setup, runs["single_y"]) is setup  # the drive-off runs keep --duration
+    # Table 2 runs: the drive's start-up (8 s) and settling (3 s), then whole 19 s periods (rounded up).
+    t2 = run_setup(setup, runs["table2_1"])
+    assert (t2.discard_samples, t2.duration_s) == (11 * 24000, 30.0)
 
 
 def test_period_must_be_whole_samples():

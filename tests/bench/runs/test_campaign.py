@@ -10,7 +10,10 @@ from bench.lab.executor import run_in_process
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import load_config, merge
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
+#: Reduced: 1 s multi-sine period (1 Hz lines), a 2 s drive start-up and 1.5 s settling (drive-on runs
+#: 4.5 s: the start-up, then one whole period).
+SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5, "table2": {"period_s": 1.0}},
+         "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}}}
 #: A 9 s broadband schedule: 0.5 s periods, 6 realisations of 1 + 2 periods.
 BROADBAND_9S = {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1, "periods_per_realisation": 2}
 
@@ -52,7 +55,7 @@ def test_measured_rms_grows_in_proportion_to_the_disturbance():
     base = next(r for r in campaign_runs(setup) if r.name == "table2_4")
     out = []
     for scale in (1.0, 3.0):
-        spec = dataclasses.replace(base, force_rms=base.force_rms * scale)
+        spec = dataclasses.replace(base, casing_rms=base.casing_rms * scale)
         out.append(table2(setup, [run_in_process(setup, spec)])["experiments"][0])
     # Same seeds: the vibration part scales exactly; the sensor-noise floor (~5e-4 rad) does not.
     ratio = out[1]["measured_rms_rad"] / out[0]["measured_rms_rad"]
