@@ -161,10 +161,13 @@ class Table2Params:
         (0.0078, 0.0091, 0.0174, 0.0527, 0.1684), "m/s^2", "a_z RMS of each experiment: Table 2's second column."
     )
     a_y_rms_m_s2: tuple[float, ...] = param(
-        (0.0005905, 0.0052873, 0.0165897, 0.0527, 0.1640486), "m/s^2",
+        (0.000431, 0.0038597, 0.0121105, 0.038471, 0.1197555), "m/s^2",
         "a_y RMS of each experiment. Fig. 10's per-direction spectra are not published; Table 2 shows that "
         "the model error is not proportional to a_z, so a_y (the direction that dominates Delta-phi) is set "
-        "in proportion to Table 2's model column (0.2045 ... 56.81), scaled so experiment 4 has a_y = a_z.",
+        "in proportion to Table 2's model column (0.2045 ... 56.81). Its scale is the other unpublished "
+        "quantity: experiment 4 has a_y = 0.73 a_z, which puts experiment 1's Eq. 29 at 0.2 of its measured "
+        "RMS over the sensors' noise floor ([meter.sensors]), noise-limited as the paper's (with a_y = a_z "
+        "it was 0.26 and every normalised column ~1.27x the paper's).",
     )
     a_x_per_a_y: float = param(1.0, "-", "a_x RMS relative to a_y.")
     rotation_per_a_y_per_m: float = param(

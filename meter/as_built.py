@@ -122,16 +122,15 @@ class SensorNoiseParams:
     """
 
     noise_asd_m_per_rthz: float = param(
-        8.6e-10, "m/sqrt(Hz)",
+        6.32e-10, "m/sqrt(Hz)",
         "One-sided amplitude spectral density of each sensor's white noise; RMS = this * sqrt(fs/2) "
-        "(0.09 um at 24 kHz); zero switches the noise off. Not published. Set from Table 2: the paper's "
-        "experiment 1 is noise-limited, its model (Eq. 29) being 0.2045 of the measured RMS, and Table 2 is "
-        "normalised by that measured value, so the floor sets every normalised column. The phase floor is "
-        "sigma^2 = 4 N B / A^2 (N = ASD^2, B the low-pass noise bandwidth): 6.32e-10 (which gave 0.20 with "
-        "the earlier random Table 2 drive) measures 5.6e-4 rad in the noise-floor run with the multi-sine "
-        "runs, experiment 1's model / measured is then 0.26 and the normalised columns 1.27x the paper's; "
-        "8.6e-10 gives a 7.6e-4 rad floor and model / measured about 0.2 there. The noise-floor run of "
-        "Table 2 measures the floor it makes.",
+        "(0.07 um at 24 kHz); zero switches the noise off. Not published. The paper's Table 2 experiment 1 is "
+        "noise-limited (its Eq. 29 is 0.2045 of the measured RMS); the phase floor this makes is "
+        "sigma^2 = 4 N B / A^2 (N = ASD^2, B the low-pass noise bandwidth): 5.6e-4 rad, measured by Table 2's "
+        "noise-floor run. Table 2's a_y levels ([experiments.table2]) are scaled against this floor so that "
+        "experiment 1's model is about 0.2 of measured. A higher ASD instead (8.6e-10 gives the same ratio) "
+        "buries the broadband run's weak in-plane modes 5-7 in y_act noise: their identified damping ratios "
+        "were then 50-500 % off (Table 1).",
     )
     seed: int = param(
         7301, "-",
