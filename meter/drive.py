@@ -410,6 +410,7 @@ class Drive:
         self._phase0 = 0.0  # reference phase at the start of the current period [rad]
         self._sample = 0
         self._acc = [0.0] * 5  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
+        self.plant = plant
         if self.startup_samples:
             self.sweep_range_hz = sweep_range_hz(params, plant)
             n_sweep = math.ceil(params.sweep_time_s * self.fs_hz / self._period)
@@ -418,11 +419,9 @@ class Drive:
             self._record_m = np.zeros(self.startup_samples)
             self._record_y = np.zeros(self.startup_samples)
             self._sweep_moment = params.sweep_moment_factor * params.amplitude_m / plant.gain_m_per_n_m
-            self.plant = plant
-            self._design_loops(plant, float(self._sweep_f[0]))
+            self._design_loops(plant, float(self._sweep_f[0]))  # replaced by the measured plant's
             self._gain = self._sweep_moment
         else:
-            self.plant = plant
             self._design_loops(plant, f0)
         self._status = DriveStatus(0, self.frequency_hz, float("nan"), float("nan"), self._gain, False)
 

@@ -10,9 +10,11 @@ from bench.nodes import graph as g
 from bench.nodes import topics_doc
 from bench.nodes.common import START_ORDER, stream_rates
 from bench.runs.setup import campaign_runs, lab_setup
+from tests.bench.quick import with_quick_drive_on
 
 DOC = Path(__file__).resolve().parents[3] / "docs" / "topics.md"
-SHORT = {"experiments": {"duration_s": 1.5, "discard_s": 0.25}, "estimator": {"welch": {"segment_length": 4800}}}
+SHORT = with_quick_drive_on({"experiments": {"duration_s": 1.5, "discard_s": 0.25},
+                                      "estimator": {"welch": {"segment_length": 4800}}})
 
 
 def test_docs_stream_tables_and_schemas_are_the_codes():

@@ -27,8 +27,9 @@ from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
 from bench.transport.session import open_session
 from bench.transport.testing import free_port
+from tests.bench.quick import with_quick_drive_on
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
+SHORT = with_quick_drive_on({"experiments": {"duration_s": 2.5, "discard_s": 0.5}})
 HANG_S = 120.0
 """Hang guard only (queries, process start and exit): no test here asserts a duration."""
 

@@ -27,6 +27,7 @@ from bench.transport.session import identity_acl, new_zid, open_session
 from bench.transport.streams import BlockPublisher, BlockReceiver
 from bench.transport.testing import free_port
 from tests.bench.nodes.test_nodes import assert_same_result
+from tests.bench.quick import QUICK_DRIVE_ON
 
 CASING = GRAPH.stream("platform/casing")
 FS = 24000.0
@@ -88,7 +89,7 @@ def test_a_block_of_another_run_never_advances_the_tracker():
 def test_wrong_run_id_blocks_in_process_do_not_disturb_the_run():
     """Blocks with the next seq and the run's stream_id but another run_id, injected before every real
     block of the meter's input: ignored and counted, and the run's numbers are a clean run's."""
-    cfg = merge(load_config(), {"experiments": {"duration_s": 2.5, "discard_s": 0.5}})
+    cfg = merge(merge(load_config(), QUICK_DRIVE_ON), {"experiments": {"duration_s": 2.5, "discard_s": 0.5}})
     setup = lab_setup(cfg)
     spec = {r.name: r for r in campaign_runs(setup)}["table2_1"]
     clean = run_in_process(setup, spec)
@@ -133,7 +134,7 @@ def test_identity_acl_names_each_node_and_denies_everyone_else():
 # ----------------------------------------------------------------------------------- process level
 @pytest.fixture(scope="module")
 def default_bench():
-    cfg = merge(load_config(), {"experiments": {"duration_s": 2.5, "discard_s": 0.5},
+    cfg = merge(merge(load_config(), QUICK_DRIVE_ON), {"experiments": {"duration_s": 2.5, "discard_s": 0.5},
                                 "transport": {"rendezvous": f"tcp/127.0.0.1:{free_port()}"}})
     setup = lab_setup(cfg)
     with NodeExecutor(cfg, f"ti{uuid.uuid4().hex[:6]}") as ex:
