@@ -6,7 +6,9 @@ recursion with an exact zero-order hold on the input,
 
     q_i[k+1] = p_i q_i[k] + ((p_i - 1) / lambda_i) (V^-1 B u)_i[k],    p_i = exp(lambda_i dt),
 
-which :func:`scipy.signal.lfilter` runs with its state carried between blocks. A is real, so the
+which the compiled kernel :func:`meter.kernels.modal_recursion` runs (all modes in one call, the same
+recursion as :func:`scipy.signal.lfilter` with ``b = [0, 1]``, ``a = [1, -p]``) with its state carried
+between blocks. A is real, so the
 eigenvalues come in conjugate pairs whose coordinates are conjugate: only the member with positive
 imaginary part is simulated and the output is y[k] = Re(sum_i w_i (C V)_i q_i[k]) with w_i = 2 for a
 pair and 1 for a real eigenvalue. The output at sample k uses the state x[k] (D = 0), as
@@ -22,8 +24,8 @@ import cmath
 import math
 
 import numpy as np
-from scipy import signal
 
+from meter.kernels import modal_recursion
 from meter.modal import ModalModel
 
 #: Columns per matrix product in :meth:`ModalSimulator.process`: small enough that OpenBLAS runs it
@@ -41,8 +43,6 @@ CHUNK_SAMPLES = 2**16
 #: differ from real by far more: Im/|lambda| = sqrt(1 - zeta^2)).
 REAL_EIGENVALUE_RTOL = 1e-9
 
-#: Numerator of the modal recursion q[k+1] = p q[k] + w[k] as a filter from w to q (one-sample delay).
-_LFILTER_B = np.array([0.0, 1.0])
 
 
 class ModalSimulator:
@@ -101,7 +101,7 @@ class ModalSimulator:
             # Real eigenvalues of a real matrix have real eigenvectors; drop the rounding imaginary part.
             r = is_real[keep]
             V_keep[:, r] = V_keep[:, r].real
-        p = np.exp(lam * self.dt_s)
+        p = np.ascontiguousarray(np.exp(lam * self.dt_s), dtype=complex)
         # (p - 1)/lambda, the exact ZOH input gain; dt for a (numerically) zero eigenvalue.
         small = np.abs(lam) * self.dt_s < 1e-12
         g = np.where(small, self.dt_s, np.expm1(lam * self.dt_s) / np.where(small, 1.0, lam))
@@ -116,6 +116,7 @@ class ModalSimulator:
         self._Bg_stacked = np.vstack([self._Bg.real, self._Bg.imag])  # (2m, 7) real
         self._Cw_re = np.ascontiguousarray(self._Cw.real)
         self._Cw_im = np.ascontiguousarray(self._Cw.imag)
+        self._Cw_stacked = np.hstack([self._Cw.real, -self._Cw.imag])  # (2, 2m): y = Re(Cw q)
         self._b_drive = 0.5 * self._Bg[:, 0]  # half the ZOH modal gain of M_act (cos = (e^+ + e^-)/2)
         self._powers_re = np.ones((lam.size, 1))  # Re, Im of p**j, j = 0.., grown on demand
         self._powers_im = np.zeros((lam.size, 1))
@@ -186,27 +187,19 @@ class ModalSimulator:
         n = u.shape[1]
         m = self._lam.size
         y = np.empty((self.n_outputs, n))
-        width = min(n, CHUNK_SAMPLES)
-        w_re_im = np.empty((2 * m, width))
-        w = np.empty((m, width), dtype=complex)
-        q = np.empty((m, width), dtype=complex)
         for start in range(0, n, CHUNK_SAMPLES):
             stop = min(start + CHUNK_SAMPLES, n)
             length = stop - start
-            # Modal inputs (V^-1 B u) times the ZOH gain, as real and imaginary parts.
+            # Modal inputs (V^-1 B u) times the ZOH gain, real parts then imaginary parts.
+            w = np.empty((2 * m, length))
             for s in range(0, length, GEMM_COLUMNS):
                 e = min(s + GEMM_COLUMNS, length)
-                np.matmul(self._Bg_stacked, u[:, start + s : start + e], out=w_re_im[:, s:e])
-            wc, qc = w[:, :length], q[:, :length]
-            wc.real = w_re_im[:m, :length]
-            wc.imag = w_re_im[m:, :length]
-            for i, p in enumerate(self._p):
-                qc[i], zf = signal.lfilter(_LFILTER_B, [1.0, -p], wc[i], zi=self._q[i : i + 1])
-                self._q[i] = zf[0]
+                np.matmul(self._Bg_stacked, u[:, start + s : start + e], out=w[:, s:e])
+            z = np.empty((2 * m, length))
+            modal_recursion(self._p, self._q, w, z)  # z: states before each sample, Re then Im
             for s in range(0, length, GEMM_COLUMNS):
                 e = min(s + GEMM_COLUMNS, length)
-                qs = qc[:, s:e]
-                y[:, start + s : start + e] = self._Cw_re @ qs.real - self._Cw_im @ qs.imag
+                np.matmul(self._Cw_stacked, z[:, s:e], out=y[:, start + s : start + e])
         return y
 
     def _power_table(self, length: int):

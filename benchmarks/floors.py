@@ -1,0 +1,121 @@
+"""The irreducible kernels of each campaign stage, timed with one library call each per simulated second.
+
+Issue 10 defines a stage's *floor* as the time of the library calls no implementation of that stage can
+avoid, on the stage's own data and sizes (sample rate, channel counts, model orders, filter orders of
+the campaign's setup), one call per kernel per simulated second:
+
+* estimator: Hann windowing of the segments completed in that second (8 channels, into the zero-padded
+  FFT buffer), ``scipy.fft.rfft`` at nfft, and the 8 x 8 cross-products as one batched ``matmul``;
+* meter: one ``lfilter`` with the as-built tube's whole denominator (8 modes: order 16) on one summed
+  input, the demodulator's mixing (the four products of s1, s2 with 2 sin theta, 2 cos theta) and
+  ``sosfilt`` of the four mixer channels with the low-pass sections;
+* excitation + platform: band-limited random forces (``standard_normal`` (6, n) through the band-pass
+  ``sosfilt``), one ``lfilter`` with the platform's whole denominator on one summed input, the
+  accelerometers' noise (``standard_normal`` (6, n)) and quantisation (``round`` and ``clip``).
+
+Each floor is the median over ``repeats`` passes of ``seconds`` simulated seconds [s per simulated s].
+Imported by ``benchmarks/campaign.py`` and ``benchmarks/meter_replay.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy import fft, signal
+
+from meter.lowpass import design_sos
+from meter.simulation import ModalSimulator
+from stewart.linear import state_space
+
+
+def _median_per_second(kernel, seconds: int, repeats: int) -> float:
+    kernel(0)  # warm-up (allocations, FFT plans)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for s in range(seconds):
+            kernel(s)
+        times.append((time.perf_counter() - t0) / seconds)
+    return float(np.median(times))
+
+
+def _denominator(poles: np.ndarray) -> np.ndarray:
+    """Real polynomial with the given poles and their conjugates (complex ones)."""
+    p = np.concatenate([poles, np.conj(poles[np.abs(poles.imag) > 0])])
+    return np.poly(p).real
+
+
+def estimator_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
+    """Windowing + rfft + batched cross-product matmul, per simulated second [s]."""
+    w = setup.welch
+    fs, L, hop, nfft = setup.fs_hz, w.segment_length, w.hop, w.nfft
+    n_ch = 8
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((n_ch, int(fs) + L))
+    window = w.window_samples()
+    per_second = max(1, int(round(fs / hop)))
+    frames = np.lib.stride_tricks.sliding_window_view(x, L, axis=1)[:, ::hop][:, :per_second]
+    work = np.zeros((n_ch, per_second, nfft))
+    acc = np.zeros((nfft // 2 + 1, n_ch, n_ch), dtype=complex)
+
+    def kernel(_s):
+        np.multiply(frames, window, out=work[..., :L])
+        spec = fft.rfft(work, axis=-1).transpose(2, 0, 1)  # (nf, n_ch, k)
+        acc.__iadd__(np.matmul(spec.conj(), spec.transpose(0, 2, 1)))
+
+    return _median_per_second(kernel, seconds, repeats)
+
+
+def meter_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
+    """Order-16 summed-input lfilter + mixing + four low-pass sosfilt, per simulated second [s]."""
+    fs = setup.fs_hz
+    n = int(fs)
+    poles = np.exp(ModalSimulator(setup.as_built, fs, setup.flow_kg_s).eigenvalues / fs)
+    a = _denominator(poles)
+    b = np.zeros(a.size)
+    b[1] = 1.0
+    sos = design_sos(setup.lowpass, fs)
+    rng = np.random.default_rng(2)
+    u = 1e-12 * rng.standard_normal(n)
+    s = 1e-6 * rng.standard_normal((2, 1, n))
+    theta = 2 * np.pi * 150.0 / fs * np.arange(n)
+    ref = 2.0 * np.stack([np.sin(theta), np.cos(theta)])[None]  # (1, 2, n)
+    zi = np.zeros(a.size - 1)
+    zs = np.zeros((sos.shape[0], 4, 2))
+    mixed = np.empty((2, 2, n))
+
+    def kernel(_s):
+        nonlocal zi, zs
+        _, zi = signal.lfilter(b, a, u, zi=zi)
+        np.multiply(s, ref, out=mixed)
+        _, zs = signal.sosfilt(sos, mixed.reshape(4, n), axis=-1, zi=zs)
+
+    return _median_per_second(kernel, seconds, repeats)
+
+
+def platform_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
+    """Random forces + summed-input platform lfilter + accelerometer noise and quantisation [s per s]."""
+    fs = setup.fs_hz
+    n = int(fs)
+    band = setup.excitation.random
+    sos = signal.butter(band.order, [band.f_low_hz, band.f_high_hz], btype="bandpass", fs=fs, output="sos")
+    A, *_ = state_space(setup.platform)
+    a = _denominator(np.exp(np.linalg.eigvals(A)[np.linalg.eigvals(A).imag >= 0] / fs))
+    b = np.zeros(a.size)
+    b[1] = 1.0
+    acc = setup.platform.accelerometer
+    q = 2 * acc.range_v / 2**acc.bits
+    top = 2 ** (acc.bits - 1)
+    rng = np.random.default_rng(3)
+    zs = np.zeros((sos.shape[0], 6, 2))
+    zi = np.zeros(a.size - 1)
+
+    def kernel(_s):
+        nonlocal zs, zi
+        f, zs = signal.sosfilt(sos, rng.standard_normal((6, n)), axis=-1, zi=zs)
+        y, zi = signal.lfilter(b, a, f[0], zi=zi)
+        v = rng.standard_normal((6, n))
+        np.clip(np.round(v / q), -top, top - 1)
+
+    return _median_per_second(kernel, seconds, repeats)
