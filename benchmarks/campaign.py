@@ -5,13 +5,21 @@ meter, estimator) summed over the runs, the real-time factor (simulated time / w
 aim 100x), the peak memory, and the meter simulation against ``scipy.signal.lsim`` on the same state
 space and input (goal >= 20x faster at <= 1e-6 relative difference), measured in this process.
 
+Then, in the same process, each stage's *floor* (``benchmarks/floors.py``: the kernels issue 10 names,
+one library call each per simulated second, on the stage's own sizes) and the ratio stage / floor
+(goal <= 1.3x), and the first-run cost of the compiled kernel (numba) in a fresh cache directory.
+
 Run: ``python benchmarks/campaign.py [--duration SECONDS]`` (default: the config's 60 s runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -21,7 +29,13 @@ from bench.config import load_config
 from bench.lab.executor import InProcessExecutor
 from bench.lab.reproduce import run_campaign
 from bench.runs.setup import lab_setup
+from meter import kernels
 from meter.simulation import ModalSimulator
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from floors import estimator_floor, meter_floor, platform_floor  # noqa: E402
+
+STAGE_FLOORS = {"excitation_platform": platform_floor, "meter": meter_floor, "estimator": estimator_floor}
 
 
 def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
@@ -43,6 +57,19 @@ def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
     return t_lsim / t_sim, rel
 
 
+def first_run_cost() -> tuple[float, float]:
+    """First call of the modal kernel in a fresh process: with an empty numba cache (compiling), and
+    again with that cache filled (loading) [s]."""
+    code = ("import numpy as np; from meter import kernels; p = np.full(2, 0.5 + 0j); "
+            "kernels.modal_recursion(p, np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
+            "print(kernels.first_call_s)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = [float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                    check=True).stdout.split()[-1]) for _ in range(2)]
+    return out[0], out[1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
@@ -61,6 +88,16 @@ def main() -> None:
     print(f"  {'setup + analysis':20s} {other:7.2f} s")
     print(f"real-time factor: {simulated / wall:.1f}x (goal >= 50x)")
     print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    print("stage floors (benchmarks/floors.py, measured now in this process):")
+    for k, v in stage.items():
+        floor = STAGE_FLOORS[k](setup)
+        per_s = v / simulated
+        print(f"  {k:20s} {1e3 * per_s:7.2f} ms, floor {1e3 * floor:6.2f} ms per simulated second: "
+              f"{per_s / floor:5.2f}x its floor (goal <= 1.3x)")
+    print(f"modal kernel (numba) first call in this process: {kernels.first_call_s or 0:.3f} s")
+    compile_s, load_s = first_run_cost()
+    print(f"modal kernel first run in a fresh process: {compile_s:.2f} s with an empty cache (compiling), "
+          f"{load_s:.3f} s with the cache filled")
     ratio, rel = lsim_ratio(setup)
     print(f"meter simulation vs scipy.signal.lsim (10 s, 7 inputs): {ratio:.1f}x faster, max rel. diff {rel:.1e}")
 

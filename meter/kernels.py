@@ -13,8 +13,8 @@ it against ``lfilter``.
 
 The compiled code is cached on disk (numba ``cache=True``, next to this file or in numba's user cache
 directory). The first call after an install compiles it (a few seconds); while that takes longer than
-:data:`COMPILE_NOTICE_AFTER_S`, a WARNING log line says so. :data:`first_call_s` is that first call's
-duration [s] (compile or cache load), for the benchmarks.
+:data:`COMPILE_NOTICE_AFTER_S`, a WARNING log line says so. :data:`first_call_s` is the duration of the process's first kernel
+call [s] (compile or cache load), for the benchmarks.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 #: A first call still running after this long [s] is compiling, not loading the cache: say so.
 COMPILE_NOTICE_AFTER_S = 0.5
 
-#: Duration of this process's first call of :func:`modal_recursion` [s] (None before it).
+#: Duration of this process's first kernel call [s] (None before it).
 first_call_s: float | None = None
 
 _first_lock = threading.Lock()
@@ -51,6 +51,28 @@ def _modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray)
         q[i] = complex(qr, qi)
 
 
+def _call(kernel, name: str, *args) -> None:
+    """Call ``kernel``; the process's first kernel call is timed and announced if it compiles."""
+    global first_call_s
+    if first_call_s is None:
+        with _first_lock:
+            if first_call_s is None:
+                notice = threading.Timer(COMPILE_NOTICE_AFTER_S, log.warning,
+                                         (f"preparing the compiled kernel {name} (numba compiles it on the first "
+                                          "run after an install, a few seconds; cached on disk for the next "
+                                          "runs) ...",))
+                notice.daemon = True
+                t0 = time.perf_counter()
+                notice.start()
+                try:
+                    kernel(*args)
+                finally:
+                    notice.cancel()
+                first_call_s = time.perf_counter() - t0
+                return
+    kernel(*args)
+
+
 def modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray) -> None:
     """Run q_i[k+1] = p_i q_i[k] + w_i[k] for every mode over one block, in place.
 
@@ -65,20 +87,73 @@ def modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray) 
     z : ndarray, shape (2m, n), float64, C-contiguous
         Output: the states q_i[k] before sample k's input, real parts then imaginary parts.
     """
-    global first_call_s
-    if first_call_s is None:
-        with _first_lock:
-            if first_call_s is None:
-                notice = threading.Timer(COMPILE_NOTICE_AFTER_S, log.warning,
-                                         ("compiling the modal-recursion kernel (numba; first run after an "
-                                          "install, cached on disk for the next runs) ...",))
-                notice.daemon = True
-                t0 = time.perf_counter()
-                notice.start()
-                try:
-                    _modal_recursion(p, q, w, z)
-                finally:
-                    notice.cancel()
-                first_call_s = time.perf_counter() - t0
-                return
-    _modal_recursion(p, q, w, z)
+    _call(_modal_recursion, "modal_recursion", p, q, w, z)
+
+
+@numba.njit(cache=True, nogil=True)
+def _real_sections(real_b1, real_a1, zi_real, num_r, num_i, den, zi_a, zi_b, w, z):  # pragma: no cover
+    nr = real_b1.size
+    npair = den.shape[0]
+    n = w.shape[1]
+    # The difference equations of lfilter's transposed direct form II, term by term in its order, so
+    # the result is lfilter's to the bit: y = d0 + b0 x; d0 = d1 + x b1 - y a1; d1 = x b2 - y a2.
+    for j in range(nr):
+        b1, a1, d0 = real_b1[j], real_a1[j], zi_real[j]
+        for k in range(n):
+            x = w[j, k]
+            y = d0 + 0.0 * x
+            d0 = x * b1 - y * a1
+            z[j, k] = y
+        zi_real[j] = d0
+    for j in range(npair):
+        a1, a2 = den[j, 1], den[j, 2]
+        rb0, rb1, rb2 = num_r[j, 0], num_r[j, 1], num_r[j, 2]
+        ib0, ib1, ib2 = num_i[j, 0], num_i[j, 1], num_i[j, 2]
+        ar0, ar1, ai0, ai1 = zi_a[j, 0, 0], zi_a[j, 0, 1], zi_a[j, 1, 0], zi_a[j, 1, 1]
+        br0, br1, bi0, bi1 = zi_b[j, 0, 0], zi_b[j, 0, 1], zi_b[j, 1, 0], zi_b[j, 1, 1]
+        for k in range(n):
+            xr = w[nr + j, k]
+            xi = w[nr + npair + j, k]
+            yar = ar0 + rb0 * xr
+            ar0 = ar1 + xr * rb1 - yar * a1
+            ar1 = xr * rb2 - yar * a2
+            yai = ai0 + rb0 * xi
+            ai0 = ai1 + xi * rb1 - yai * a1
+            ai1 = xi * rb2 - yai * a2
+            ybr = br0 + ib0 * xr
+            br0 = br1 + xr * ib1 - ybr * a1
+            br1 = xr * ib2 - ybr * a2
+            ybi = bi0 + ib0 * xi
+            bi0 = bi1 + xi * ib1 - ybi * a1
+            bi1 = xi * ib2 - ybi * a2
+            z[nr + j, k] = yar - ybi
+            z[nr + npair + j, k] = yai + ybr
+        zi_a[j, 0, 0], zi_a[j, 0, 1], zi_a[j, 1, 0], zi_a[j, 1, 1] = ar0, ar1, ai0, ai1
+        zi_b[j, 0, 0], zi_b[j, 0, 1], zi_b[j, 1, 0], zi_b[j, 1, 1] = br0, br1, bi0, bi1
+
+
+def real_modal_sections(real_b1, real_a1, zi_real, num_r, num_i, den, zi_a, zi_b, w, z) -> None:
+    """Modal recursions of a real system as real filters, all modes of a block in one call, in place.
+
+    Real poles: ``lfilter([0, b1], [1, a1])`` on row j of ``w``; conjugate pairs (j-th of ``npair``):
+    the pair's complex recursion as real second-order filters with the denominator ``den[j]``,
+    ``A = num_r[j] / den[j]`` and ``B = num_i[j] / den[j]`` on the rows (w_r, w_i) = (w[nr + j],
+    w[nr + npair + j]); Re z = A w_r - B w_i, Im z = A w_i + B w_r (:class:`stewart.zoh.ModalZOH`).
+    The same arithmetic as :func:`scipy.signal.lfilter` on each row (equal to the bit, tested).
+
+    Parameters
+    ----------
+    real_b1, real_a1 : (nr,) float64
+        Numerator b1 and denominator a1 of each real pole's filter.
+    zi_real : (nr,) float64
+        Their states (in/out).
+    num_r, num_i, den : (npair, 3) float64
+        Numerators and denominator of each pair.
+    zi_a, zi_b : (npair, 2, 2) float64
+        States of the A and B filters per pair, row (w_r, w_i) by delay (in/out).
+    w : (nr + 2 npair, n) float64
+        Modal inputs.
+    z : (nr + 2 npair, n) float64
+        Output: real modes, then the pairs' real parts, then their imaginary parts.
+    """
+    _call(_real_sections, "real_modal_sections", real_b1, real_a1, zi_real, num_r, num_i, den, zi_a, zi_b, w, z)

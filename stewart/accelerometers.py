@@ -85,13 +85,20 @@ class AccelerometerArray:
             raise ValueError("leg_acc contains NaN or inf")
         n = a.shape[1]
         p = self.params
-        noise = self._rng.standard_normal((n, N_LEGS)).T * self.noise_rms_m_s2
-        v = (a + noise) * p.sensitivity_v_per_m_s2
+        # One working buffer, updated in place (the same operations, in the same order, as
+        # round(((a + noise) * sensitivity) / q) clipped to the range).
+        v = self._rng.standard_normal((n, N_LEGS)).T * self.noise_rms_m_s2
+        v += a
+        v *= p.sensitivity_v_per_m_s2
         q = self.quantum_v
+        v /= q
+        np.rint(v, out=v)
         top = 2 ** (p.bits - 1)
-        code = np.clip(np.round(v / q), -top, top - 1)
-        n_clipped = int(np.count_nonzero((code == -top) | (code == top - 1)))
-        volts = code * q
+        np.maximum(v, -top, out=v)
+        np.minimum(v, top - 1, out=v)
+        n_clipped = int(np.count_nonzero(v == -top) + np.count_nonzero(v == top - 1))
+        volts = v
+        volts *= q
         block = AccelerometerBlock(
             first_sample=self.first_sample,
             fs_hz=self.fs_hz,
@@ -159,4 +166,6 @@ class CasingAccelerometers:
         self._rng = np.random.default_rng(seed)
 
     def process(self, a0: np.ndarray) -> np.ndarray:
-        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
+        out = self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
+        out += a0
+        return out

@@ -63,7 +63,10 @@ class RandomForces:
     def next(self, n: int) -> np.ndarray:
         out = np.zeros((6, n))
         if self._active.size:
-            w = np.stack([rng.standard_normal(n) for rng in self._rngs]) * self._scale
+            w = np.empty((self._active.size, n))
+            for row, rng in zip(w, self._rngs, strict=True):
+                rng.standard_normal(out=row)
+            w *= self._scale
             out[self._active], self._zi = signal.sosfilt(self.sos, w, axis=-1, zi=self._zi)
         return out
 

@@ -5,7 +5,9 @@
     z[k+1] = p z[k] + g w[k],   p = exp(lambda dt),   g = (p - 1) / lambda,   w = V^-1 B u
     y[k]   = Re(C V z[k]) + D u[k]
 
-run by :func:`scipy.signal.lfilter` with its state carried between blocks, so any split of a record
+run as :func:`scipy.signal.lfilter` would (the same difference equations, to the bit) by the compiled
+kernel :func:`meter.kernels.real_modal_sections`, every mode of a block in one call, with its state carried
+between blocks, so any split of a record
 gives the same result as the whole record (to rounding), and it is far faster than ``lsim``/``dlsim``
 (which loop in Python). A real system's complex modes come in conjugate pairs; only the member with
 positive imaginary part is run, and counted twice.
@@ -14,7 +16,8 @@ positive imaginary part is run, and counted twice.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
+
+from meter.kernels import real_modal_sections
 
 #: Eigenvalues whose imaginary part is below this fraction of their modulus are treated as real.
 REAL_EIGENVALUE_TOL = 1e-12
@@ -53,6 +56,7 @@ class ModalZOH:
         self.n_inputs = B.shape[1]
         self.n_outputs = C.shape[0]
         self._d = D
+        self._has_d = bool(np.any(D))
         lam, vec = np.linalg.eig(A)
         cond = np.linalg.cond(vec)
         if not np.isfinite(cond) or cond > MAX_EIGVEC_CONDITION:
@@ -70,6 +74,8 @@ class ModalZOH:
         # real poles: z[k+1] = p z[k] + g w[k]
         self._real_p = p[real_idx].real
         self._real_g = g[real_idx].real
+        self._real_b1 = self._real_g.copy()  # lfilter([0, g], [1, -p]) coefficients
+        self._real_a1 = -self._real_p
         # conjugate pairs: real denominators and the real/imaginary parts of the numerators
         pc, gc = p[pair_idx], g[pair_idx]
         self._den = np.column_stack([np.ones(pc.size), -2 * pc.real, np.abs(pc) ** 2])
@@ -118,15 +124,10 @@ class ModalZOH:
         if k == 0:
             return np.zeros((self.n_outputs, 0))
         w = self._in @ u
-        nr, npair = self._nr, self._npair
         z = np.empty_like(w)
-        for j in range(nr):
-            z[j], zf = signal.lfilter([0.0, self._real_g[j]], [1.0, -self._real_p[j]], w[j], zi=self._zi_real[j : j + 1])
-            self._zi_real[j] = zf[0]
-        for j in range(npair):
-            rows = w[[nr + j, nr + npair + j]]
-            a_out, self._zi_a[j] = signal.lfilter(self._num_r[j], self._den[j], rows, axis=1, zi=self._zi_a[j])
-            b_out, self._zi_b[j] = signal.lfilter(self._num_i[j], self._den[j], rows, axis=1, zi=self._zi_b[j])
-            z[nr + j] = a_out[0] - b_out[1]
-            z[nr + npair + j] = a_out[1] + b_out[0]
-        return self._out @ z + self._d @ u
+        real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
+                            self._zi_a, self._zi_b, w, z)
+        y = self._out @ z
+        if self._has_d:
+            y += self._d @ u
+        return y

@@ -20,7 +20,7 @@ def _case(seed: int, m: int = 5, n: int = 24000):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_matches_lfilter(seed):
     p, q0, w = _case(seed)
-    m, n = p.size, w.shape[1]
+    m = p.size
     q = q0.copy()
     z = np.empty_like(w)
     kernels.modal_recursion(p, q, w, z)
@@ -47,3 +47,56 @@ def test_block_size_invariance_is_exact():
             parts.append(zk)
         np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
         np.testing.assert_array_equal(q, whole_q)
+
+
+def _sections_case(seed: int, nr: int = 2, npair: int = 3, n: int = 24000):
+    rng = np.random.default_rng(seed)
+    p_real = 1 - 10 ** rng.uniform(-4, -2, nr)
+    pc = (1 - 10 ** rng.uniform(-4, -2, npair)) * np.exp(1j * rng.uniform(0.01, 1.0, npair))
+    g = 10 ** rng.uniform(-5, -3, npair) * np.exp(1j * rng.uniform(0, 2 * np.pi, npair))
+    den = np.column_stack([np.ones(npair), -2 * pc.real, np.abs(pc) ** 2])
+    num = np.column_stack([np.zeros(npair), g, -g * np.conj(pc)])
+    coeffs = dict(real_b1=1e-4 * rng.uniform(0.5, 2, nr), real_a1=-p_real, num_r=num.real.copy(),
+                  num_i=num.imag.copy(), den=den)
+    states = dict(zi_real=rng.standard_normal(nr), zi_a=rng.standard_normal((npair, 2, 2)),
+                  zi_b=rng.standard_normal((npair, 2, 2)))
+    return coeffs, states, rng.standard_normal((nr + 2 * npair, n))
+
+
+def _run_sections(coeffs, states, w):
+    st = {k: v.copy() for k, v in states.items()}
+    z = np.empty_like(w)
+    kernels.real_modal_sections(coeffs["real_b1"], coeffs["real_a1"], st["zi_real"], coeffs["num_r"],
+                                coeffs["num_i"], coeffs["den"], st["zi_a"], st["zi_b"], w, z)
+    return z, st
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_real_sections_equal_lfilter_to_the_bit(seed):
+    c, st, w = _sections_case(seed)
+    z, out = _run_sections(c, st, w)
+    nr, npair = c["real_b1"].size, c["den"].shape[0]
+    for j in range(nr):
+        ref, zf = signal.lfilter([0.0, c["real_b1"][j]], [1.0, c["real_a1"][j]], w[j], zi=st["zi_real"][j:j + 1])
+        np.testing.assert_array_equal(z[j], ref)
+        assert out["zi_real"][j] == zf[0]
+    for j in range(npair):
+        rows = w[[nr + j, nr + npair + j]]
+        a, za = signal.lfilter(c["num_r"][j], c["den"][j], rows, axis=1, zi=st["zi_a"][j])
+        b, zb = signal.lfilter(c["num_i"][j], c["den"][j], rows, axis=1, zi=st["zi_b"][j])
+        np.testing.assert_array_equal(z[nr + j], a[0] - b[1])
+        np.testing.assert_array_equal(z[nr + npair + j], a[1] + b[0])
+        np.testing.assert_array_equal(out["zi_a"][j], za)
+        np.testing.assert_array_equal(out["zi_b"][j], zb)
+
+
+def test_real_sections_block_size_invariance_is_exact():
+    c, st, w = _sections_case(5)
+    whole, _ = _run_sections(c, st, w)
+    for block in (240, 1000, 24000):
+        state = {k: v.copy() for k, v in st.items()}
+        parts = []
+        for k in range(0, w.shape[1], block):
+            z, state = _run_sections(c, state, np.ascontiguousarray(w[:, k:k + block]))
+            parts.append(z)
+        np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
