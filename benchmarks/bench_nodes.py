@@ -72,7 +72,7 @@ def campaign_comparison(duration_s: float | None) -> None:
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     prep = time.perf_counter() - t0  # setup and excitation planning: the same for both paths
-    wall_in = wall_nodes = cpu_in = cpu_client = 0.0
+    wall_in = wall_nodes = cpu_in = cpu_client = simulated = 0.0
     statuses = []
     t0 = time.perf_counter()
     with NodeExecutor(cfg, f"bn{uuid.uuid4().hex[:6]}") as ex:
@@ -84,13 +84,13 @@ def campaign_comparison(duration_s: float | None) -> None:
             wall_in += time.perf_counter() - t0
             cpu_in += time.process_time() - c0
             c0, t0 = time.process_time(), time.perf_counter()
-            ex(setup, spec)
+            result = ex(setup, spec)
             wall_nodes += time.perf_counter() - t0
             cpu_client += time.process_time() - c0
-            statuses.append(dict(ex.last_status))
+            simulated += result.duration_s  # the broadband run has its schedule's length
+            statuses.append(ex.run_statuses())
         cpu1 = node_cpu(ex)
     cpu_nodes = {n: cpu1[n] - cpu0[n] for n in cpu1}
-    simulated = len(runs) * setup.duration_s
     print(f"campaign: {len(runs)} runs, {simulated:g} s simulated (+ {prep:.2f} s setup and excitation "
           f"planning, common to both)")
     print(f"  in process:        wall {wall_in:7.2f} s, {simulated / wall_in:6.1f}x real time; CPU {cpu_in:6.2f} s")
@@ -98,7 +98,7 @@ def campaign_comparison(duration_s: float | None) -> None:
           f"{sum(cpu_nodes.values()) + cpu_client:6.2f} s (" + ", ".join(
               f"{n} {c:.2f}" for n, c in cpu_nodes.items()) + f", client {cpu_client:.2f}); "
           f"+ {startup:.1f} s to start router and nodes")
-    print(f"  ratio nodes / in process: wall {wall_nodes / wall_in:.3f} (goal <= 1.25), with start-up "
+    print(f"  ratio nodes / in process: wall {wall_nodes / wall_in:.3f} (goal <= 0.6: a pipeline), with start-up "
           f"{(wall_nodes + startup) / wall_in:.3f}; CPU {(sum(cpu_nodes.values()) + cpu_client) / cpu_in:.3f}")
     block = setup.block_size
     for node in ("platform", "meter"):

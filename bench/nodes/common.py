@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from bench.config import ConfigError, default_config, dumps, merge
-from bench.nodes.graph import GRAPH, Stream, StreamRates
+from bench.nodes.graph import GRAPH, Stream, StreamRates, monitor_decimation
 from bench.runs.setup import LabSetup, RunSpec, lab_setup
 from bench.transport.params import TransportParams
 from bench.transport.protocol import RunState, from_json, to_json
@@ -229,7 +229,8 @@ class RunNode:
         block carries the run's id (and ``extra_meta[stream]``, if given) in its header."""
         extra_meta = extra_meta or {}
         return {s.name: self.node.publisher(s.name, s.channels, s.units, self.stream_fs(s, req),
-                                            meta={"run_id": req.run_id, **extra_meta.get(s.name, {})})
+                                            meta={"run_id": req.run_id, **extra_meta.get(s.name, {})},
+                                            monitor_decimation=monitor_decimation(s, self.node.params.monitor_decimation))
                 for s in GRAPH.outputs(self.name, req.spec.drive_on)}
 
     def stream_fs(self, stream: Stream, req: RunRequest) -> float:

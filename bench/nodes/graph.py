@@ -14,7 +14,8 @@ Adding a stream: one :class:`Stream` entry in :data:`GRAPH`, plus the code that 
 producer's step returns an array under the stream's name). The start order (consumers armed before
 their producers) follows from the edges.
 
-Units are SI; ``fs`` is ``[experiments] fs_hz``, ``d`` is ``[meter.demodulator] output_decimation``.
+Units are SI; ``fs`` is ``[experiments] fs_hz``, ``d`` is ``[meter.demodulator] output_decimation``,
+``D`` is ``[transport] monitor_decimation`` (every stream's monitor-rate copy, :func:`monitor_decimation`).
 """
 
 from __future__ import annotations
@@ -242,6 +243,12 @@ GRAPH = Graph(
 """The bench's dataflow graph."""
 
 
+def monitor_decimation(stream: Stream, decimation: int) -> int:
+    """Decimation of ``stream``'s monitor-rate copy ``cmfm/<bench>/<node>/monitor/<name>`` for observers
+    (``[transport] monitor_decimation``); a spectrum is copied whole."""
+    return 1 if stream.rate is Rate.SPECTRUM else decimation
+
+
 def _units(units: Iterable[str]) -> str:
     out: list[str] = []
     for u in units:
@@ -261,13 +268,15 @@ def _channels(channels: tuple[str, ...]) -> str:
 def stream_table(graph: Graph = GRAPH) -> str:
     """The Markdown stream table of ``docs/topics.md``."""
     lines = ["| key | channels (order) | units | fs [Hz] | block [samples] | published | consumed by | "
-             "needed complete | notes |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "needed complete | monitor copy (observers) | notes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     fs = {Rate.FULL: "fs", Rate.DECIMATED: "fs / d", Rate.SPECTRUM: "nfft / fs (bins per Hz)"}
+    mon = {Rate.FULL: "fs / D", Rate.DECIMATED: "fs / (d D)", Rate.SPECTRUM: "every block"}
     for s in graph.streams:
         lines.append(f"| `cmfm/<bench>/{s.path}` | {_channels(s.channels)} | {_units(s.units)} | {fs[s.rate]} | "
                      f"{s.block} | {s.when.value} | {', '.join(s.consumers) or '(observers only)'} | "
-                     f"{'yes' if s.complete else 'no'} | {s.doc} |")
+                     f"{'yes' if s.complete else 'no'} | `cmfm/<bench>/{s.node}/monitor/{s.name}` at "
+                     f"{mon[s.rate]} | {s.doc} |")
     return "\n".join(lines)
 
 

@@ -150,6 +150,7 @@ class MemoryNode:
     def publisher(self, stream: str, channels: Sequence[str], units: Sequence[str], fs_hz: float,
                   **kwargs: Any) -> BlockPublisher:
         key = keys.stream(self.bench, self.name, stream)
+        kwargs.pop("monitor_decimation", None)  # no outside observers on the in-memory bus: no monitor copy
         kwargs.setdefault("producer", memory_producer(self.name))
         pub = BlockPublisher(key, channels, units, fs_hz, lambda payload: self.hub.deliver(key, payload), **kwargs)
         self._publishers.append(pub)

@@ -3,6 +3,7 @@
 Layout (see ``docs/topics.md``)::
 
     cmfm/<bench>/<node>/<stream>          sample stream (blocks, see bench.transport.codec)
+    cmfm/<bench>/<node>/monitor/<stream>  its monitor-rate copy for observers (decimated, best effort)
     cmfm/<bench>/<node>/status            queryable: JSON status of the node
     cmfm/<bench>/<node>/cmd/<command>     queryable: JSON command, JSON reply
     cmfm/<bench>/<node>/alive             liveliness token while the node runs
@@ -22,6 +23,8 @@ ALIVE = "alive"
 STATUS = "status"
 CMD = "cmd"
 HEARTBEAT = "heartbeat"
+MONITOR = "monitor"
+"""Chunk before a stream name in the key of the stream's monitor-rate copy."""
 RESERVED = frozenset({ALIVE, STATUS, CMD, HEARTBEAT})
 """Last chunks with a meaning of their own: not usable as stream names."""
 
@@ -73,6 +76,19 @@ def node_root(bench: str, node: str) -> str:
 def stream(bench: str, node: str, name: str) -> str:
     """Key of a sample stream: ``cmfm/<bench>/<node>/<name>``."""
     return f"{node_root(bench, node)}/{check_stream(name)}"
+
+
+def monitor_stream(bench: str, node: str, name: str) -> str:
+    """Key of a stream's monitor-rate copy: ``cmfm/<bench>/<node>/monitor/<name>``."""
+    return f"{node_root(bench, node)}/{MONITOR}/{check_stream(name)}"
+
+
+def monitor_of(key: str) -> str:
+    """The monitor-rate key of the stream key ``cmfm/<bench>/<node>/<name>``."""
+    p = parse(key)
+    if p.kind != "stream":
+        raise ValueError(f"key {key!r} is not a sample stream's key")
+    return monitor_stream(p.bench, p.node, p.name)
 
 
 def status(bench: str, node: str) -> str:
@@ -127,7 +143,8 @@ def everything(bench: str) -> str:
 
 @dataclass(frozen=True)
 class KeyParts:
-    """A parsed bench key: ``kind`` is ``"stream"``, ``"status"``, ``"cmd"``, ``"alive"`` or ``"heartbeat"``."""
+    """A parsed bench key: ``kind`` is ``"stream"``, ``"monitor"``, ``"status"``, ``"cmd"``, ``"alive"`` or
+    ``"heartbeat"``."""
 
     bench: str
     node: str
@@ -156,6 +173,8 @@ def parse(key: str) -> KeyParts:
         return KeyParts(bench, node, "status")
     if rest == [HEARTBEAT]:
         return KeyParts(bench, node, "heartbeat")
+    if len(rest) == 2 and rest[0] == MONITOR:
+        return KeyParts(bench, node, "monitor", check_stream(rest[1]))
     if len(rest) == 2 and rest[0] == CMD:
         return KeyParts(bench, node, "cmd", check_name(rest[1], "command name"))
     if len(rest) == 1:
@@ -165,10 +184,13 @@ def parse(key: str) -> KeyParts:
 
 def stream_label(key: str) -> str:
     """What a block on ``key`` must say it is (header ``stream``): ``"<node>/<name>"`` for a bench stream
-    key ``cmfm/<bench>/<node>/<name>``, the key itself for any other key."""
+    key ``cmfm/<bench>/<node>/<name>``, ``"<node>/monitor/<name>"`` for its monitor-rate copy, the key itself
+    for any other key."""
     parts = str(key).split("/")
     if len(parts) == 4 and parts[0] == PREFIX:
         return f"{parts[2]}/{parts[3]}"
+    if len(parts) == 5 and parts[0] == PREFIX and parts[3] == MONITOR:
+        return f"{parts[2]}/{MONITOR}/{parts[4]}"
     return str(key)
 
 

@@ -26,7 +26,7 @@ _SECONDS = (
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
-           "observer_capacity")
+           "observer_capacity", "monitor_decimation")
 
 
 @documented
@@ -116,6 +116,12 @@ class TransportParams:
     )
     observer_capacity: int = param(
         256, "-", "Blocks buffered per stream for an observer of the executor (e.g. the Rerun bridge)."
+    )
+    monitor_decimation: int = param(
+        48, "-",
+        "Every stream's monitor-rate copy for observers (cmfm/<bench>/<node>/monitor/<stream>) keeps the samples "
+        "whose absolute index is a multiple of this (as the Rerun view does, [rerun] display_decimation: 24 kHz "
+        "/ 48 = 500 Hz); spectra are copied whole.",
     )
     max_run_s: float = param(
         86400.0, "s", "Longest run a node accepts in start_run (a day: longer site replays go in several runs)."

@@ -11,7 +11,9 @@ Back-pressure holds only for consumer stalls shorter than the link lease (``tran
 a receive thread that stays blocked longer makes zenoh close the link, and the blocks in flight are
 lost; the subscriber then reports the gap. A node's streams go through the bench's private data router
 (back-pressure among the nodes alone); with ``monitor``, a best-effort copy (DROP, DATA_LOW) goes to
-the public router for observers (``docs/topics.md``, "Observers").
+the public router for observers (``docs/topics.md``, "Observers"), and a monitor-rate copy
+(:class:`MonitorCopy`, ``cmfm/<bench>/<node>/monitor/<stream>``: decimated, so that observers need not
+decode every full-rate block).
 """
 
 from __future__ import annotations
@@ -129,6 +131,55 @@ class BlockPublisher:
         self.close()
 
 
+class MonitorCopy:
+    """The monitor-rate copy of one stream, for observers: the samples whose absolute index is a multiple
+    of ``decimation`` (the Rerun view's rule, so the kept set does not depend on the block size), as a
+    stream of its own (key :func:`bench.transport.keys.monitor_of`, rate fs / decimation, its own
+    ``seq``), put with congestion control DROP and priority DATA_LOW: it never waits.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+        Where observers are (the node's public session).
+    key : str
+        The full-rate stream's key.
+    channels, units, fs_hz, meta, first_sample, producer
+        As for the full-rate stream (:class:`BlockPublisher`).
+    decimation : int
+        Keep every ``decimation``-th sample (1: every block whole, e.g. a spectrum).
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, channels: Sequence[str], units: Sequence[str],
+                 fs_hz: float, decimation: int, *, meta: Mapping[str, Any] | None = None, first_sample: int = 0,
+                 producer: str = ""):
+        if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
+            raise ValueError(f"monitor decimation must be an integer >= 1, got {decimation!r}")
+        self.decimation = decimation
+        self.key = keys.monitor_of(key)
+        self._pub = session.declare_publisher(self.key, congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=zenoh.Priority.DATA_LOW)
+        try:
+            self._blocks = BlockPublisher(self.key, channels, units, fs_hz / decimation, self._pub.put, meta=meta,
+                                          first_sample=-(-int(first_sample) // decimation), producer=producer)
+        except BaseException:
+            self._pub.undeclare()
+            raise
+
+    def put(self, data: np.ndarray, first_sample: int, meta: Mapping[str, Any] | None = None) -> None:
+        """Copy the kept samples of the full-rate block ``data`` starting at absolute sample ``first_sample``."""
+        d = self.decimation
+        first = (-first_sample) % d
+        if first < data.shape[1]:
+            self._blocks.put(data if d == 1 else data[:, first::d], meta=meta)
+
+    def close(self) -> None:
+        """Undeclare (idempotent)."""
+        self._blocks.close()
+        if self._pub is not None:
+            self._pub.undeclare()
+            self._pub = None
+
+
 class StreamPublisher(BlockPublisher):
     """Publish a sample stream on one zenoh key: blocks of shape (n_channels, n_samples).
 
@@ -140,6 +191,9 @@ class StreamPublisher(BlockPublisher):
     "Observers"): every block, encoded once, is also put there, under the same key, with congestion
     control DROP and priority DATA_LOW, for outside observers. That copy never waits: a slow observer
     loses blocks (its subscriber reports the gap), the data path does not notice.
+
+    Every stream also has a monitor-rate copy (:class:`MonitorCopy`, every ``monitor_decimation``-th
+    sample, default ``params.monitor_decimation``) on ``monitor`` (or, without one, on ``session``).
     """
 
     def __init__(
@@ -154,33 +208,48 @@ class StreamPublisher(BlockPublisher):
         first_sample: int = 0,
         params: TransportParams | None = None,
         monitor: zenoh.Session | None = None,
+        monitor_decimation: int | None = None,
     ):
         self.params = params or TransportParams()
+        decimation = self.params.monitor_decimation if monitor_decimation is None else monitor_decimation
         pub = session.declare_publisher(
             str(key),
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
-        mon = None
-        send = pub.put
+        mon = copy = None
+        full = pub.put
         try:
             if monitor is not None:
                 mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
                                                 priority=zenoh.Priority.DATA_LOW)
 
-                def send(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
+                def full(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
                     _data(payload)
                     _mon(payload)
 
-            super().__init__(key, channels, units, fs_hz, send, meta=meta, first_sample=first_sample,
-                             producer=str(session.zid()))
+            producer = str(session.zid())
+            copy = MonitorCopy(monitor if monitor is not None else session, str(key), channels, units, fs_hz,
+                               decimation, meta=meta, first_sample=first_sample, producer=producer)
+            super().__init__(key, channels, units, fs_hz, full, meta=meta, first_sample=first_sample,
+                             producer=producer)
         except BaseException:
             pub.undeclare()
             if mon is not None:
                 mon.undeclare()
+            if copy is not None:
+                copy.close()
             raise
         self._pub = pub
         self._mon = mon
+        self._copy = copy
+
+    def put(self, data: np.ndarray, *, meta: Mapping[str, Any] | None = None) -> int:
+        """:meth:`BlockPublisher.put`, then the block's monitor-rate copy (never waits)."""
+        first = self.next_sample
+        seq = super().put(data, meta=meta)
+        self._copy.put(np.asarray(data, dtype=np.float64), first, meta)
+        return seq
 
     @property
     def matching(self) -> bool:
@@ -205,6 +274,9 @@ class StreamPublisher(BlockPublisher):
         if self._mon is not None:
             self._mon.undeclare()
             self._mon = None
+        if self._copy is not None:
+            self._copy.close()
+            self._copy = None
 
 
 @dataclass

@@ -71,7 +71,8 @@ def test_tap_reports_rates_and_channel_statistics(stream):
 def test_tap_stops_after_max_blocks_on_a_wildcard(stream):
     params, bench = stream
     stats = tap(keys.everything(bench), max_blocks=10, duration_s=HANG_S, out=lambda line: None, params=params)
-    assert stats.blocks == 10 and set(stats.per_key) == {keys.stream(bench, "demo", "signal")}
+    full = keys.stream(bench, "demo", "signal")
+    assert stats.blocks == 10 and full in stats.per_key and set(stats.per_key) <= {full, keys.monitor_of(full)}
     assert stats.duration_s < HANG_S  # stopped by the block count, not by the duration
 
 

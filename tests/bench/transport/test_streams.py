@@ -219,17 +219,21 @@ def test_two_benches_on_one_machine_do_not_cross(params, rendezvous):
     a, b = f"a{uuid.uuid4().hex[:6]}", f"b{uuid.uuid4().hex[:6]}"
     seen = {a: set(), b: set()}
     with open_session(params, a) as sa, open_session(params, b) as sb:
+        # The bench's key space: the demo's stream and its monitor-rate copy.
         subs = [StreamSubscriber(s, keys.everything(name), on_block=lambda blk, n=name: seen[n].add(blk.key))
                 for s, name in ((sa, a), (sb, b))]
         procs = [_run_demo(name, rendezvous, "--blocks", "30", "--block", "10") for name in (a, b)]
         for p in procs:
             assert p.wait(HANG_S) == 0
         for s in subs:
-            assert s.wait_for(30, HANG_S)
+            assert s.wait_for(30 + len({k // 10 for k in range(0, 300, params.monitor_decimation)}), HANG_S)
             s.close()
         counts = [s.snapshot().accepted for s in subs]
-    assert seen == {a: {keys.stream(a, "demo", "signal")}, b: {keys.stream(b, "demo", "signal")}}
-    assert counts == [30, 30]
+    expect = {n: {keys.stream(n, "demo", "signal"), keys.monitor_stream(n, "demo", "signal")} for n in (a, b)}
+    assert seen == expect
+    # 30 full-rate blocks of 10 samples; the monitor copy has the blocks holding a multiple of D.
+    n_copy = len({k // 10 for k in range(0, 300, params.monitor_decimation)})
+    assert counts == [30 + n_copy, 30 + n_copy]
 
 
 def test_publisher_validates_blocks(session, bench):
@@ -241,3 +245,39 @@ def test_publisher_validates_blocks(session, bench):
         assert pub.put(np.zeros((2, 5))) == 0 and pub.next_sample == 5
     with pytest.raises(ValueError, match="fs_hz"):
         StreamPublisher(session, keys.stream(bench, "x", "s"), ["a"], ["V"], -1.0)
+
+
+def test_monitor_copy_is_decimated_by_absolute_index_and_the_full_rate_stream_still_arrives(params, session, bench):
+    decimation, sizes = 4, [7, 10, 3, 24, 1, 1, 2, 13]  # blocks that start anywhere relative to the grid
+    key = keys.stream(bench, "mon", "signal")
+    full, copy = [], []
+    with StreamSubscriber(session, key, expected_channels=["a", "b"], expected_fs=FS, on_block=full.append) as s_full, \
+            StreamSubscriber(session, keys.monitor_of(key), expected_channels=["a", "b"], expected_fs=FS / decimation,
+                             on_block=copy.append) as s_copy, open_session(params, "test-mon") as pub_session:
+        pub = StreamPublisher(pub_session, key, ["a", "b"], ["1", "1"], FS, params=params, monitor=pub_session,
+                              monitor_decimation=decimation)
+        with pub:
+            assert pub.wait_matching(HANG_S)
+            x = _demo_expected(0, sum(sizes))
+            start = 0
+            for n in sizes:
+                pub.put(x[:, start:start + n])
+                start += n
+            kept = x[:, ::decimation]
+            assert s_full.wait_for(len(sizes), HANG_S)
+            deadline = time.monotonic() + HANG_S
+            while sum(b.n_samples for b in copy) < kept.shape[1] and time.monotonic() < deadline:
+                time.sleep(0.01)
+    np.testing.assert_array_equal(np.concatenate([b.data for b in full], axis=1), x)
+    got = np.concatenate([b.data for b in copy], axis=1)
+    np.testing.assert_array_equal(got, kept)  # samples 0, 4, 8, ... whatever the block boundaries
+    assert [b.seq for b in copy] == list(range(len(copy)))
+    assert copy[0].first_sample == 0 and all(b.first_sample == a.end_sample for a, b in zip(copy[:-1], copy[1:], strict=True))
+    assert s_copy.snapshot().gaps == 0 and s_copy.snapshot().rejected_total == 0
+
+
+def test_monitor_keys_parse():
+    key = keys.monitor_stream("b1", "meter", "sensors")
+    assert key == "cmfm/b1/meter/monitor/sensors" and keys.monitor_of(keys.stream("b1", "meter", "sensors")) == key
+    assert keys.parse(key) == keys.KeyParts("b1", "meter", "monitor", "sensors")
+    assert keys.stream_label(key) == "meter/monitor/sensors"
