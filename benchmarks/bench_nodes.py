@@ -8,7 +8,8 @@ Prints:
   CPU time of each path (all processes);
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
-  platform's streams (goal: <= 10 % slower), over runs of ``--tap-duration`` seconds;
+  platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
+  on the full-rate ``platform/*``), over runs of ``--tap-duration`` seconds;
 * the peak memory (``VmHWM`` of ``/proc/<pid>/status``) of each node process after one long run of each
   of ``--memory-runs`` seconds (fresh processes for each).
 
@@ -112,20 +113,21 @@ def campaign_comparison(duration_s: float | None) -> None:
     print(f"  estimator consumed {samples / busy:12,.0f} samples/s (accelerometers, sensors, drive, phase)")
 
 
-def tap_scaling(duration_s: float, taps: list[int]) -> None:
+def tap_scaling(duration_s: float, taps: list[int], streams: str = "monitor") -> None:
     cfg = bench_cfg()
     bench = f"bt{uuid.uuid4().hex[:6]}"
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     base = None
-    print(f"extra `bench tap` subscribers on cmfm/{bench}/platform/* ({len(runs)} runs of {duration_s:g} s; "
+    pattern = f"{keys.bench_root(bench)}/platform/{'monitor/' if streams == 'monitor' else ''}*"
+    print(f"extra `bench tap` subscribers on {pattern} ({len(runs)} runs of {duration_s:g} s; "
           f"each tap is a process of its own, competing for the same cores):")
     with NodeExecutor(cfg, bench) as ex:
         rendezvous = ex.params.rendezvous
         for n in [*taps, taps[0]]:  # the first count again at the end: the drift of the machine's load
             code = ("import sys; from bench.cli.tap import tap; "
                     "tap(sys.argv[1], [sys.argv[2]], duration_s=None, out=lambda line: None)")
-            procs = [subprocess.Popen([sys.executable, "-c", code, f"{keys.bench_root(bench)}/platform/*", rendezvous],
+            procs = [subprocess.Popen([sys.executable, "-c", code, pattern, rendezvous],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]
             try:
                 time.sleep(2.0 + 0.3 * n)  # let the taps import and subscribe
@@ -171,11 +173,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="seconds per campaign run (default: config)")
     ap.add_argument("--tap-duration", type=float, default=10.0, help="seconds per run of the tap measurement")
     ap.add_argument("--taps", default="0,1,2,5,10", help="tap counts to measure ('' to skip)")
+    ap.add_argument("--tap-streams", choices=("monitor", "full"), default="monitor",
+                    help="the taps subscribe to the platform's monitor-rate or full-rate streams")
     ap.add_argument("--memory-runs", default="60,600", help="run lengths of the memory measurement [s] ('' skips)")
     args = ap.parse_args()
     campaign_comparison(args.duration)
     if args.taps:
-        tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")])
+        tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
     if args.memory_runs:
         memory([float(x) for x in args.memory_runs.split(",")])
 

@@ -29,8 +29,12 @@ from bench.config import load_config
 from bench.lab.executor import InProcessExecutor
 from bench.lab.reproduce import run_campaign
 from bench.runs.setup import lab_setup
-from meter import kernels
 from meter.simulation import ModalSimulator
+
+try:
+    from meter import kernels
+except ImportError:  # a tree without the compiled kernels (to measure "before" with the same script)
+    kernels = None
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from floors import estimator_floor, meter_floor, platform_floor  # noqa: E402
@@ -58,11 +62,14 @@ def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
 
 
 def first_run_cost() -> tuple[float, float]:
-    """First call of the modal kernel in a fresh process: with an empty numba cache (compiling), and
-    again with that cache filled (loading) [s]."""
-    code = ("import numpy as np; from meter import kernels; p = np.full(2, 0.5 + 0j); "
-            "kernels.modal_recursion(p, np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
-            "print(kernels.first_call_s)")
+    """First calls of the three compiled kernels in a fresh process: with an empty numba cache
+    (compiling), and again with that cache filled (loading) [s]."""
+    code = ("import time; import numpy as np; from meter import kernels as k; t0 = time.perf_counter(); "
+            "k.modal_recursion(np.full(2, 0.5 + 0j), np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
+            "z = np.zeros; k.real_modal_sections(z(1), z(1), z(1), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 2, 2)), "
+            "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
+            "k.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
+            "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         out = [float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
@@ -94,10 +101,16 @@ def main() -> None:
         per_s = v / simulated
         print(f"  {k:20s} {1e3 * per_s:7.2f} ms, floor {1e3 * floor:6.2f} ms per simulated second: "
               f"{per_s / floor:5.2f}x its floor (goal <= 1.3x)")
-    print(f"modal kernel (numba) first call in this process: {kernels.first_call_s or 0:.3f} s")
-    compile_s, load_s = first_run_cost()
-    print(f"modal kernel first run in a fresh process: {compile_s:.2f} s with an empty cache (compiling), "
-          f"{load_s:.3f} s with the cache filled")
+        if k == "meter":
+            noisy = meter_floor(setup, noise_channels=8)
+            print(f"  {'':20s} {'':10s} floor {1e3 * noisy:6.2f} ms with its 8 noise channels' draws: "
+                  f"{per_s / noisy:5.2f}x")
+    if kernels is not None:
+        print("compiled kernels (numba), first call in this process: " + ", ".join(
+            f"{k} {v:.3f} s" for k, v in kernels.first_call_s.items()))
+        compile_s, load_s = first_run_cost()
+        print(f"compiled kernels' first run in a fresh process: {compile_s:.2f} s with an empty cache "
+              f"(compiling), {load_s:.3f} s with the cache filled")
     ratio, rel = lsim_ratio(setup)
     print(f"meter simulation vs scipy.signal.lsim (10 s, 7 inputs): {ratio:.1f}x faster, max rel. diff {rel:.1e}")
 

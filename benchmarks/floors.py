@@ -8,7 +8,10 @@ the campaign's setup), one call per kernel per simulated second:
   FFT buffer), ``scipy.fft.rfft`` at nfft, and the 8 x 8 cross-products as one batched ``matmul``;
 * meter: one ``lfilter`` with the as-built tube's whole denominator (8 modes: order 16) on one summed
   input, the demodulator's mixing (the four products of s1, s2 with 2 sin theta, 2 cos theta) and
-  ``sosfilt`` of the four mixer channels with the low-pass sections;
+  ``sosfilt`` of the four mixer channels with the low-pass sections; with ``noise_channels``, also
+  the white-noise draws the stage cannot avoid (``standard_normal`` (noise_channels, n): the campaign's
+  meter stage draws 8, the sensors' 2 and its casing accelerometers' 6, as the platform's floor counts
+  its accelerometers' noise; the instrument alone draws its sensors' 2);
 * excitation + platform: band-limited random forces (``standard_normal`` (6, n) through the band-pass
   ``sosfilt``), one ``lfilter`` with the platform's whole denominator on one summed input, the
   accelerometers' noise (``standard_normal`` (6, n)) and quantisation (``round`` and ``clip``).
@@ -67,8 +70,9 @@ def estimator_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
     return _median_per_second(kernel, seconds, repeats)
 
 
-def meter_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
-    """Order-16 summed-input lfilter + mixing + four low-pass sosfilt, per simulated second [s]."""
+def meter_floor(setup, seconds: int = 8, repeats: int = 3, noise_channels: int = 0) -> float:
+    """Order-16 summed-input lfilter + mixing + four low-pass sosfilt (+ the noise draws), per simulated
+    second [s]."""
     fs = setup.fs_hz
     n = int(fs)
     poles = np.exp(ModalSimulator(setup.as_built, fs, setup.flow_kg_s).eigenvalues / fs)
@@ -90,6 +94,8 @@ def meter_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
         _, zi = signal.lfilter(b, a, u, zi=zi)
         np.multiply(s, ref, out=mixed)
         _, zs = signal.sosfilt(sos, mixed.reshape(4, n), axis=-1, zi=zs)
+        if noise_channels:
+            rng.standard_normal((noise_channels, n))
 
     return _median_per_second(kernel, seconds, repeats)
 

@@ -9,7 +9,8 @@ sensors sit on either side of the twist axis, 180 degrees apart at zero flow):
     Delta phi = phi_1 - phi_2 + pi   wrapped to [-pi, pi),
 
 and the mass flow from Eq. 20, mdot = Delta phi / S. The four mixer channels are filtered with
-``sosfilt`` and carried filter states, so any block split gives the same result. The output can be
+carried filter states (the compiled kernel :func:`meter.kernels.mix_lowpass`: the mixing and
+``sosfilt``'s recursion in one pass), so any block split gives the same result. The output can be
 decimated by an integer factor; kept samples are those whose absolute index is a multiple of it.
 """
 
@@ -18,8 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
+from meter.kernels import mix_lowpass
 from meter.lowpass import LowPassParams, design_sos
 from paramdoc import documented, param
 
@@ -89,7 +90,7 @@ class PhaseDemodulator:
         self.params = params
         self.fs_hz = float(fs_hz)
         self.sensitivity_rad_s_per_kg = s
-        self._sos = design_sos(lowpass, fs_hz)
+        self._sos = np.ascontiguousarray(design_sos(lowpass, fs_hz), dtype=float)
         self._zi = np.zeros((self._sos.shape[0], 4, 2))
         self._sample = 0
 
@@ -126,15 +127,15 @@ class PhaseDemodulator:
 
     def _process(self, s1: np.ndarray, s2: np.ndarray, theta: np.ndarray) -> DemodulatorBlock:
         """:meth:`process` without the input checks."""
-        n = s1.size
-        ref = np.empty((2, n))
-        np.sin(theta, out=ref[0])
-        np.cos(theta, out=ref[1])
-        ref *= 2.0
-        mixed = np.empty((4, n))
-        np.multiply(s1, ref, out=mixed[:2])
-        np.multiply(s2, ref, out=mixed[2:])
-        filtered, self._zi = signal.sosfilt(self._sos, mixed, axis=-1, zi=self._zi)
+        return self._process_sensors(np.stack([s1, s2]), np.sin(theta), np.cos(theta))
+
+    def _process_sensors(self, s: np.ndarray, sin_theta: np.ndarray, cos_theta: np.ndarray) -> DemodulatorBlock:
+        """Demodulate [s1, s2] (2, n) [m] with the reference's sin(theta), cos(theta) (n,) (the drive has them)."""
+        n = s.shape[1]
+        filtered = np.empty((4, n))
+        # Mixing with 2 sin(theta), 2 cos(theta) and the low-pass in one pass (sosfilt's arithmetic).
+        mix_lowpass(np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(sin_theta, dtype=float),
+                    np.ascontiguousarray(cos_theta, dtype=float), self._sos, self._zi, filtered)
         d = self.params.output_decimation
         first = (-self._sample) % d
         index = self._sample + np.arange(first, n, d, dtype=np.int64)

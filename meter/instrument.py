@@ -193,6 +193,8 @@ class MeterInstrument:
         u[1:] = a0
         s = self._noise._process(self._sim_casing._process(u))
         theta = np.empty(n)
+        sin_theta = np.empty(n)
+        cos_theta = np.empty(n)
         moment = np.empty(n)
         freq = np.empty(n)
         pos = 0
@@ -208,12 +210,14 @@ class MeterInstrument:
                 cos_sin=(seg.cos, seg.sin),
             )
             theta[sl] = seg.phase
+            sin_theta[sl] = seg.sin
+            cos_theta[sl] = seg.cos
             moment[sl] = seg.moment
             freq[sl] = self._drive.frequency_hz
             self._drive.observe(seg, 0.5 * (s[0, sl] - s[1, sl]))
             pos += seg.length
         self._sample += n
-        dem = self._demod._process(s[0], s[1], theta)
+        dem = self._demod._process_sensors(s, sin_theta, cos_theta)
         return InstrumentBlock(
             start_sample=start,
             s1=s[0],

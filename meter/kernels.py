@@ -13,8 +13,8 @@ it against ``lfilter``.
 
 The compiled code is cached on disk (numba ``cache=True``, next to this file or in numba's user cache
 directory). The first call after an install compiles it (a few seconds); while that takes longer than
-:data:`COMPILE_NOTICE_AFTER_S`, a WARNING log line says so. :data:`first_call_s` is the duration of the process's first kernel
-call [s] (compile or cache load), for the benchmarks.
+:data:`COMPILE_NOTICE_AFTER_S`, a WARNING log line says so. :data:`first_call_s` holds each kernel's first-call duration in
+this process [s] (compile or cache load), for the benchmarks.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ log = logging.getLogger(__name__)
 #: A first call still running after this long [s] is compiling, not loading the cache: say so.
 COMPILE_NOTICE_AFTER_S = 0.5
 
-#: Duration of this process's first kernel call [s] (None before it).
-first_call_s: float | None = None
+#: Duration of each kernel's first call in this process [s], by kernel name (compile or cache load).
+first_call_s: dict[str, float] = {}
 
 _first_lock = threading.Lock()
 
@@ -52,11 +52,10 @@ def _modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray)
 
 
 def _call(kernel, name: str, *args) -> None:
-    """Call ``kernel``; the process's first kernel call is timed and announced if it compiles."""
-    global first_call_s
-    if first_call_s is None:
+    """Call ``kernel``; its first call in this process is timed, and announced while it compiles."""
+    if name not in first_call_s:
         with _first_lock:
-            if first_call_s is None:
+            if name not in first_call_s:
                 notice = threading.Timer(COMPILE_NOTICE_AFTER_S, log.warning,
                                          (f"preparing the compiled kernel {name} (numba compiles it on the first "
                                           "run after an install, a few seconds; cached on disk for the next "
@@ -68,7 +67,7 @@ def _call(kernel, name: str, *args) -> None:
                     kernel(*args)
                 finally:
                     notice.cancel()
-                first_call_s = time.perf_counter() - t0
+                first_call_s[name] = time.perf_counter() - t0
                 return
     kernel(*args)
 
@@ -157,3 +156,45 @@ def real_modal_sections(real_b1, real_a1, zi_real, num_r, num_i, den, zi_a, zi_b
         Output: real modes, then the pairs' real parts, then their imaginary parts.
     """
     _call(_real_sections, "real_modal_sections", real_b1, real_a1, zi_real, num_r, num_i, den, zi_a, zi_b, w, z)
+
+
+@numba.njit(cache=True, nogil=True)
+def _mix_lowpass(s, sin_theta, cos_theta, sos, zi, out):  # pragma: no cover
+    n_sections = sos.shape[0]
+    n = s.shape[1]
+    for c in range(4):
+        sensor = s[c // 2]
+        ref = sin_theta if c % 2 == 0 else cos_theta
+        for k in range(n):
+            # sosfilt's section recursion, term by term in its order (equal to the bit, tested).
+            x = sensor[k] * (2.0 * ref[k])
+            for j in range(n_sections):
+                y = sos[j, 0] * x + zi[j, c, 0]
+                zi[j, c, 0] = sos[j, 1] * x - sos[j, 4] * y + zi[j, c, 1]
+                zi[j, c, 1] = sos[j, 2] * x - sos[j, 5] * y
+                x = y
+            out[c, k] = x
+
+
+def mix_lowpass(s: np.ndarray, sin_theta: np.ndarray, cos_theta: np.ndarray, sos: np.ndarray, zi: np.ndarray,
+                out: np.ndarray) -> None:
+    """The demodulator's mixing and low-pass in one pass (Eq. 21-22), in place.
+
+    Channels c = 0..3 are s1 2 sin(theta), s1 2 cos(theta), s2 2 sin(theta), s2 2 cos(theta), each
+    filtered by the second-order sections ``sos`` with the states ``zi`` as
+    ``scipy.signal.sosfilt(sos, mixed, axis=-1, zi=zi)`` does (the same arithmetic, equal to the bit).
+
+    Parameters
+    ----------
+    s : (2, n) float64
+        Sensor signals s1, s2 [m].
+    sin_theta, cos_theta : (n,) float64
+        sin and cos of the reference phase theta.
+    sos : (n_sections, 6) float64
+        Low-pass sections (a0 = 1).
+    zi : (n_sections, 4, 2) float64
+        Filter states (in/out), ``sosfilt``'s layout for a (4, n) input along the last axis.
+    out : (4, n) float64
+        Output: the filtered mixer channels [m].
+    """
+    _call(_mix_lowpass, "mix_lowpass", s, sin_theta, cos_theta, sos, zi, out)

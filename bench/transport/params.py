@@ -26,7 +26,7 @@ _SECONDS = (
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
-           "observer_capacity", "monitor_decimation")
+           "observer_capacity", "monitor_decimation", "monitor_block_samples")
 
 
 @documented
@@ -122,6 +122,11 @@ class TransportParams:
         "Every stream's monitor-rate copy for observers (cmfm/<bench>/<node>/monitor/<stream>) keeps the samples "
         "whose absolute index is a multiple of this (as the Rerun view does, [rerun] display_decimation: 24 kHz "
         "/ 48 = 500 Hz); spectra are copied whole.",
+    )
+    monitor_block_samples: int = param(
+        500, "-",
+        "Samples per block of a monitor-rate copy (500 = 1 s at 500 Hz): an observer's cost is per block, so "
+        "the copy gathers the kept samples of several data blocks (a block flagged last is sent at once).",
     )
     max_run_s: float = param(
         86400.0, "s", "Longest run a node accepts in start_run (a day: longer site replays go in several runs)."

@@ -137,6 +137,10 @@ class MonitorCopy:
     stream of its own (key :func:`bench.transport.keys.monitor_of`, rate fs / decimation, its own
     ``seq``), put with congestion control DROP and priority DATA_LOW: it never waits.
 
+    Kept samples are sent in blocks of ``batch`` samples (an observer's cost is per block), and at once
+    for a block flagged ``last`` or on :meth:`close`; with ``decimation`` 1 (a spectrum) every block is
+    copied whole as it comes. At most ``batch`` samples per channel are held.
+
     Parameters
     ----------
     session : zenoh.Session
@@ -147,15 +151,22 @@ class MonitorCopy:
         As for the full-rate stream (:class:`BlockPublisher`).
     decimation : int
         Keep every ``decimation``-th sample (1: every block whole, e.g. a spectrum).
+    batch : int
+        Samples per monitor block (``[transport] monitor_block_samples``).
     """
 
     def __init__(self, session: zenoh.Session, key: str, channels: Sequence[str], units: Sequence[str],
-                 fs_hz: float, decimation: int, *, meta: Mapping[str, Any] | None = None, first_sample: int = 0,
-                 producer: str = ""):
-        if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
-            raise ValueError(f"monitor decimation must be an integer >= 1, got {decimation!r}")
+                 fs_hz: float, decimation: int, batch: int, *, meta: Mapping[str, Any] | None = None,
+                 first_sample: int = 0, producer: str = ""):
+        for name, value in (("decimation", decimation), ("block samples", batch)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"monitor {name} must be an integer >= 1, got {value!r}")
         self.decimation = decimation
+        self.batch = batch
         self.key = keys.monitor_of(key)
+        self._held: list[np.ndarray] = []
+        self._n_held = 0
+        self._meta: Mapping[str, Any] | None = None
         self._pub = session.declare_publisher(self.key, congestion_control=zenoh.CongestionControl.DROP,
                                               priority=zenoh.Priority.DATA_LOW)
         try:
@@ -168,14 +179,31 @@ class MonitorCopy:
     def put(self, data: np.ndarray, first_sample: int, meta: Mapping[str, Any] | None = None) -> None:
         """Copy the kept samples of the full-rate block ``data`` starting at absolute sample ``first_sample``."""
         d = self.decimation
+        if d == 1:
+            self._blocks.put(data, meta=meta)
+            return
         first = (-first_sample) % d
         if first < data.shape[1]:
-            self._blocks.put(data if d == 1 else data[:, first::d], meta=meta)
+            kept = data[:, first::d]
+            self._held.append(kept)
+            self._n_held += kept.shape[1]
+        if meta:
+            self._meta = {**(self._meta or {}), **meta}
+        if self._n_held >= self.batch or (meta and meta.get("last") is True):
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the held samples now (one block)."""
+        if self._n_held:
+            data = self._held[0] if len(self._held) == 1 else np.concatenate(self._held, axis=1)
+            self._blocks.put(data, meta=self._meta)
+        self._held, self._n_held, self._meta = [], 0, None
 
     def close(self) -> None:
-        """Undeclare (idempotent)."""
-        self._blocks.close()
+        """Send what is held, then undeclare (idempotent)."""
         if self._pub is not None:
+            self.flush()
+            self._blocks.close()
             self._pub.undeclare()
             self._pub = None
 
@@ -193,7 +221,8 @@ class StreamPublisher(BlockPublisher):
     loses blocks (its subscriber reports the gap), the data path does not notice.
 
     Every stream also has a monitor-rate copy (:class:`MonitorCopy`, every ``monitor_decimation``-th
-    sample, default ``params.monitor_decimation``) on ``monitor`` (or, without one, on ``session``).
+    sample in blocks of ``monitor_block_samples``, defaults from ``params``) on ``monitor`` (or,
+    without one, on ``session``).
     """
 
     def __init__(
@@ -209,6 +238,7 @@ class StreamPublisher(BlockPublisher):
         params: TransportParams | None = None,
         monitor: zenoh.Session | None = None,
         monitor_decimation: int | None = None,
+        monitor_block_samples: int | None = None,
     ):
         self.params = params or TransportParams()
         decimation = self.params.monitor_decimation if monitor_decimation is None else monitor_decimation
@@ -229,8 +259,9 @@ class StreamPublisher(BlockPublisher):
                     _mon(payload)
 
             producer = str(session.zid())
+            batch = self.params.monitor_block_samples if monitor_block_samples is None else monitor_block_samples
             copy = MonitorCopy(monitor if monitor is not None else session, str(key), channels, units, fs_hz,
-                               decimation, meta=meta, first_sample=first_sample, producer=producer)
+                               decimation, batch, meta=meta, first_sample=first_sample, producer=producer)
             super().__init__(key, channels, units, fs_hz, full, meta=meta, first_sample=first_sample,
                              producer=producer)
         except BaseException:

@@ -29,7 +29,7 @@ def test_matches_lfilter(seed):
         got = z[i] + 1j * z[m + i]
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
         assert abs(q[i] - zf[0]) <= 1e-12 * abs(zf[0])
-    assert kernels.first_call_s is not None and kernels.first_call_s >= 0
+    assert kernels.first_call_s["modal_recursion"] >= 0
 
 
 def test_block_size_invariance_is_exact():
@@ -100,3 +100,27 @@ def test_real_sections_block_size_invariance_is_exact():
             z, state = _run_sections(c, state, np.ascontiguousarray(w[:, k:k + block]))
             parts.append(z)
         np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
+
+
+def test_mix_lowpass_equals_mixing_then_sosfilt_to_the_bit():
+    from meter.lowpass import LowPassParams, design_sos
+
+    rng = np.random.default_rng(6)
+    n, fs = 24000, 24000.0
+    theta = 2 * np.pi * 150.3 / fs * np.arange(n) + 0.4
+    s = 5e-6 * np.stack([np.sin(theta + 0.1), np.sin(theta - 3.0)]) + 1e-9 * rng.standard_normal((2, n))
+    sos = design_sos(LowPassParams(), fs)
+    zi0 = 1e-7 * rng.standard_normal((sos.shape[0], 4, 2))
+    ref = 2.0 * np.stack([np.sin(theta), np.cos(theta)])
+    mixed = np.concatenate([s[0] * ref, s[1] * ref])
+    want, zf = signal.sosfilt(sos, mixed, axis=-1, zi=zi0)
+    for block in (240, 1000, 24000):
+        zi = zi0.copy()
+        parts = []
+        for k in range(0, n, block):
+            out = np.empty((4, min(block, n - k)))
+            kernels.mix_lowpass(np.ascontiguousarray(s[:, k:k + block]), np.sin(theta[k:k + block]),
+                                np.cos(theta[k:k + block]), sos, zi, out)
+            parts.append(out)
+        np.testing.assert_array_equal(np.concatenate(parts, axis=1), want)
+        np.testing.assert_array_equal(zi, zf)

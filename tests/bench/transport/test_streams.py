@@ -217,23 +217,24 @@ def test_consumer_stalled_past_the_lease_loses_blocks_but_reports_the_gap(sessio
 def test_two_benches_on_one_machine_do_not_cross(params, rendezvous):
     # Worst case: both benches even share one router; only the key prefix separates them.
     a, b = f"a{uuid.uuid4().hex[:6]}", f"b{uuid.uuid4().hex[:6]}"
-    seen = {a: set(), b: set()}
+    seen = {a: {}, b: {}}
+
+    def count(name, blk):
+        seen[name][blk.key] = seen[name].get(blk.key, 0) + 1
+
     with open_session(params, a) as sa, open_session(params, b) as sb:
-        # The bench's key space: the demo's stream and its monitor-rate copy.
-        subs = [StreamSubscriber(s, keys.everything(name), on_block=lambda blk, n=name: seen[n].add(blk.key))
+        subs = [StreamSubscriber(s, keys.everything(name), on_block=lambda blk, n=name: count(n, blk))
                 for s, name in ((sa, a), (sb, b))]
         procs = [_run_demo(name, rendezvous, "--blocks", "30", "--block", "10") for name in (a, b)]
         for p in procs:
             assert p.wait(HANG_S) == 0
         for s in subs:
-            assert s.wait_for(30 + len({k // 10 for k in range(0, 300, params.monitor_decimation)}), HANG_S)
+            assert s.wait_for(30, HANG_S)
             s.close()
-        counts = [s.snapshot().accepted for s in subs]
-    expect = {n: {keys.stream(n, "demo", "signal"), keys.monitor_stream(n, "demo", "signal")} for n in (a, b)}
-    assert seen == expect
-    # 30 full-rate blocks of 10 samples; the monitor copy has the blocks holding a multiple of D.
-    n_copy = len({k // 10 for k in range(0, 300, params.monitor_decimation)})
-    assert counts == [30 + n_copy, 30 + n_copy]
+    for n in (a, b):
+        # Only the bench's own keys: the demo's stream (every block) and its best-effort monitor copy.
+        full = keys.stream(n, "demo", "signal")
+        assert seen[n][full] == 30 and set(seen[n]) <= {full, keys.monitor_of(full)}
 
 
 def test_publisher_validates_blocks(session, bench):
@@ -255,13 +256,13 @@ def test_monitor_copy_is_decimated_by_absolute_index_and_the_full_rate_stream_st
             StreamSubscriber(session, keys.monitor_of(key), expected_channels=["a", "b"], expected_fs=FS / decimation,
                              on_block=copy.append) as s_copy, open_session(params, "test-mon") as pub_session:
         pub = StreamPublisher(pub_session, key, ["a", "b"], ["1", "1"], FS, params=params, monitor=pub_session,
-                              monitor_decimation=decimation)
+                              monitor_decimation=decimation, monitor_block_samples=3)
         with pub:
             assert pub.wait_matching(HANG_S)
             x = _demo_expected(0, sum(sizes))
             start = 0
-            for n in sizes:
-                pub.put(x[:, start:start + n])
+            for k, n in enumerate(sizes):
+                pub.put(x[:, start:start + n], meta={"last": True} if k == len(sizes) - 1 else None)
                 start += n
             kept = x[:, ::decimation]
             assert s_full.wait_for(len(sizes), HANG_S)
@@ -273,6 +274,7 @@ def test_monitor_copy_is_decimated_by_absolute_index_and_the_full_rate_stream_st
     np.testing.assert_array_equal(got, kept)  # samples 0, 4, 8, ... whatever the block boundaries
     assert [b.seq for b in copy] == list(range(len(copy)))
     assert copy[0].first_sample == 0 and all(b.first_sample == a.end_sample for a, b in zip(copy[:-1], copy[1:], strict=True))
+    assert all(b.n_samples >= 3 for b in copy[:-1]) and copy[-1].meta.get("last") is True  # batched; end at once
     assert s_copy.snapshot().gaps == 0 and s_copy.snapshot().rejected_total == 0
 
 
