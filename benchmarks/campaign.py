@@ -77,32 +77,63 @@ def first_run_cost() -> tuple[float, float]:
     return out[0], out[1]
 
 
+def measure_floors(setup) -> dict[str, float]:
+    """Each stage's floor now [s per simulated s] (the meter's also with its 8 noise channels' draws)."""
+    out = {k: fn(setup, seconds=2, repeats=1) for k, fn in STAGE_FLOORS.items()}
+    out["meter_noise"] = meter_floor(setup, seconds=2, repeats=1, noise_channels=8)
+    return out
+
+
+class FlooredExecutor:
+    """The in-process executor, measuring every floor again just before each run: the floors and the
+    stages then see the same (drifting) machine load, weighted by the runs' durations."""
+
+    def __init__(self, ex, setup) -> None:
+        self.ex, self.setup = ex, setup
+        self.weighted = dict.fromkeys((*STAGE_FLOORS, "meter_noise"), 0.0)
+        self.floor_wall = 0.0
+
+    def __call__(self, setup, spec, progress=None):
+        t0 = time.perf_counter()
+        floors = measure_floors(self.setup)
+        self.floor_wall += time.perf_counter() - t0
+        result = self.ex(setup, spec, progress)
+        for k, v in floors.items():
+            self.weighted[k] += v * result.duration_s
+        return result
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
     args = ap.parse_args()
     cfg = load_config()
     setup = lab_setup(cfg, args.duration)
+    cpu0 = time.process_time()
     with InProcessExecutor(cfg) as ex:
-        results, wall = run_campaign(setup, ex)
+        floored = FlooredExecutor(ex, setup)
+        results, wall = run_campaign(setup, floored)
+    cpu = time.process_time() - cpu0 - floored.floor_wall  # the floors ran on an otherwise busy process
+    wall -= floored.floor_wall
     simulated = sum(r.duration_s for r in results.values())
     stage = {k: sum(getattr(r.times, k) for r in results.values()) for k in ("excitation_platform", "meter",
                                                                               "estimator")}
-    print(f"campaign: {len(results)} runs, {simulated:g} s simulated, wall {wall:.2f} s")
+    print(f"campaign: {len(results)} runs, {simulated:g} s simulated, wall {wall:.2f} s (without the floor "
+          f"measurements, {floored.floor_wall:.2f} s); this process had the CPU {cpu / wall:.0%} of that time")
     for k, v in stage.items():
         print(f"  {k:20s} {1e3 * v / simulated:7.2f} ms per simulated second ({v:.2f} s)")
     other = wall - sum(stage.values())
     print(f"  {'setup + analysis':20s} {other:7.2f} s")
     print(f"real-time factor: {simulated / wall:.1f}x (goal >= 50x)")
     print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
-    print("stage floors (benchmarks/floors.py, measured now in this process):")
+    print("stage floors (benchmarks/floors.py, measured before each run, weighted by the runs' durations):")
     for k, v in stage.items():
-        floor = STAGE_FLOORS[k](setup)
+        floor = floored.weighted[k] / simulated
         per_s = v / simulated
         print(f"  {k:20s} {1e3 * per_s:7.2f} ms, floor {1e3 * floor:6.2f} ms per simulated second: "
               f"{per_s / floor:5.2f}x its floor (goal <= 1.3x)")
         if k == "meter":
-            noisy = meter_floor(setup, noise_channels=8)
+            noisy = floored.weighted["meter_noise"] / simulated
             print(f"  {'':20s} {'':10s} floor {1e3 * noisy:6.2f} ms with its 8 noise channels' draws: "
                   f"{per_s / noisy:5.2f}x")
     if kernels is not None:

@@ -3,7 +3,7 @@
 :class:`meter.instrument.MeterInstrument` (tube, sensors and their noise, drive loop, demodulator) on
 ``--seconds`` of random casing accelerations at the campaign's sample rate, in blocks of the campaign's
 block size; prints its time per simulated second, its real-time factor, and its floor measured in the
-same process (``benchmarks/floors.py``: the summed-input lfilter, mixing and low-pass, plus the sensors'
+same process just before and after (``benchmarks/floors.py``: the summed-input lfilter, mixing and low-pass, plus the sensors'
 2 noise channels) with the ratio (goal <= 1.3x).
 
 Run: ``python benchmarks/meter_replay.py [--seconds 60]``.
@@ -37,12 +37,13 @@ def main() -> None:
     inst = MeterInstrument(setup.as_built, setup.drive, setup.lowpass, setup.demodulator, setup.sensors, fs,
                            setup.sensitivity_rad_s_per_kg, setup.flow_kg_s)
     inst.process(a0[:, :block])  # the kernels' first call (cache load or compile) is not timed
+    floors = [(meter_floor(setup), meter_floor(setup, noise_channels=2))]
     t0 = time.perf_counter()
     for k in range(block, n, block):
         inst.process(a0[:, k:k + block])
     per_s = (time.perf_counter() - t0) / ((n - block) / fs)
-    floor = meter_floor(setup)
-    noisy = meter_floor(setup, noise_channels=2)
+    floors.append((meter_floor(setup), meter_floor(setup, noise_channels=2)))
+    floor, noisy = np.mean(floors, axis=0)  # before and after: the same drifting load as the run
     print(f"meter alone (casing accelerations in, Delta-phi out), {args.seconds:g} s in blocks of {block}: "
           f"{1e3 * per_s:.2f} ms per simulated second, {1 / per_s:.0f}x real time")
     print(f"  floor {1e3 * floor:.2f} ms (lfilter + mixing + low-pass): {per_s / floor:.2f}x; "
