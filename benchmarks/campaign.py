@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 
+import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy loads OpenBLAS, as the CLI does)
 import numpy as np
 from scipy import signal
 
@@ -106,9 +107,10 @@ class FlooredExecutor:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
+    ap.add_argument("--block-size", type=int, default=None, help="samples per block (default: config)")
     args = ap.parse_args()
     cfg = load_config()
-    setup = lab_setup(cfg, args.duration)
+    setup = lab_setup(cfg, args.duration, args.block_size)
     cpu0 = time.process_time()
     with InProcessExecutor(cfg) as ex:
         floored = FlooredExecutor(ex, setup)

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 
+import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy loads OpenBLAS, as the CLI does)
 import numpy as np
 
 from bench.config import load_config

@@ -53,6 +53,11 @@ def _modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray)
 
 def _call(kernel, name: str, *args) -> None:
     """Call ``kernel``; its first call in this process is timed, and announced while it compiles."""
+    _call_value(kernel, name, *args)
+
+
+def _call_value(kernel, name: str, *args):
+    """:func:`_call` returning the kernel's value."""
     if name not in first_call_s:
         with _first_lock:
             if name not in first_call_s:
@@ -64,12 +69,12 @@ def _call(kernel, name: str, *args) -> None:
                 t0 = time.perf_counter()
                 notice.start()
                 try:
-                    kernel(*args)
+                    value = kernel(*args)
                 finally:
                     notice.cancel()
                 first_call_s[name] = time.perf_counter() - t0
-                return
-    kernel(*args)
+                return value
+    return kernel(*args)
 
 
 def modal_recursion(p: np.ndarray, q: np.ndarray, w: np.ndarray, z: np.ndarray) -> None:
@@ -198,3 +203,51 @@ def mix_lowpass(s: np.ndarray, sin_theta: np.ndarray, cos_theta: np.ndarray, sos
         Output: the filtered mixer channels [m].
     """
     _call(_mix_lowpass, "mix_lowpass", s, sin_theta, cos_theta, sos, zi, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _quantise(a, noise, noise_rms, sensitivity, quantum, top, volts, acceleration):  # pragma: no cover
+    n_ch, n = a.shape
+    clipped = 0
+    for j in range(n_ch):
+        for k in range(n):
+            # The operations of (round(((a + noise) * sensitivity) / quantum) clipped) * quantum, in order.
+            code = np.rint(((noise[k, j] * noise_rms + a[j, k]) * sensitivity) / quantum)
+            if code <= -top:
+                code = -top
+                clipped += 1
+            elif code >= top - 1:
+                code = top - 1
+                clipped += 1
+            v = code * quantum
+            volts[j, k] = v
+            acceleration[j, k] = v / sensitivity
+    return clipped
+
+
+def quantise(a: np.ndarray, noise: np.ndarray, noise_rms: float, sensitivity: float, quantum: float, top: float,
+             volts: np.ndarray, acceleration: np.ndarray) -> int:
+    """An accelerometer channel and its DAQ in one pass: noise, sensitivity, rounding, clipping (in place).
+
+    code = clip(rint(((a + noise_rms noise^T) sensitivity) / quantum), -top, top - 1); volts = code
+    quantum; acceleration = volts / sensitivity: numpy's element-wise operations in the same order
+    (equal to the bit, tested).
+
+    Parameters
+    ----------
+    a : (n_ch, n) float64
+        True accelerations [m/s^2].
+    noise : (n, n_ch) float64
+        Standard normal draws, sample-major (the generator's order).
+    noise_rms, sensitivity, quantum, top : float
+        Noise RMS [m/s^2], sensitivity [V/(m/s^2)], ADC step [V], 2^(bits - 1) [-].
+    volts, acceleration : (n_ch, n) float64
+        Outputs: the readings [V] and in acceleration units [m/s^2].
+
+    Returns
+    -------
+    int
+        Readings that hit the range (code -top or top - 1).
+    """
+    return int(_call_value(_quantise, "quantise", a, noise, noise_rms, sensitivity, quantum, top, volts,
+                           acceleration))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from meter.kernels import quantise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -85,25 +86,18 @@ class AccelerometerArray:
             raise ValueError("leg_acc contains NaN or inf")
         n = a.shape[1]
         p = self.params
-        # One working buffer, updated in place (the same operations, in the same order, as
-        # round(((a + noise) * sensitivity) / q) clipped to the range).
-        v = self._rng.standard_normal((n, N_LEGS)).T * self.noise_rms_m_s2
-        v += a
-        v *= p.sensitivity_v_per_m_s2
-        q = self.quantum_v
-        v /= q
-        np.rint(v, out=v)
-        top = 2 ** (p.bits - 1)
-        np.maximum(v, -top, out=v)
-        np.minimum(v, top - 1, out=v)
-        n_clipped = int(np.count_nonzero(v == -top) + np.count_nonzero(v == top - 1))
-        volts = v
-        volts *= q
+        noise = self._rng.standard_normal((n, N_LEGS))  # sample-major: the same stream for any block split
+        volts = np.empty((N_LEGS, n))
+        acceleration = np.empty((N_LEGS, n))
+        # Noise, sensitivity, rounding to the ADC step and clipping in one compiled pass (numpy's
+        # round(((a + noise) * sensitivity) / q) clipped, to the bit).
+        n_clipped = quantise(np.ascontiguousarray(a), noise, self.noise_rms_m_s2, p.sensitivity_v_per_m_s2,
+                             self.quantum_v, float(2 ** (p.bits - 1)), volts, acceleration)
         block = AccelerometerBlock(
             first_sample=self.first_sample,
             fs_hz=self.fs_hz,
             volts=volts,
-            acceleration=volts / p.sensitivity_v_per_m_s2,
+            acceleration=acceleration,
             n_clipped=n_clipped,
         )
         self.first_sample += n

@@ -124,3 +124,17 @@ def test_mix_lowpass_equals_mixing_then_sosfilt_to_the_bit():
             parts.append(out)
         np.testing.assert_array_equal(np.concatenate(parts, axis=1), want)
         np.testing.assert_array_equal(zi, zf)
+
+
+def test_quantise_equals_numpy_to_the_bit_and_counts_the_clipped():
+    rng = np.random.default_rng(7)
+    n, rms, sens, bits = 24000, 0.3, 0.10197, 12  # few bits and a big signal: many readings clip
+    q, top = 2 * 10.0 / 2**bits, 2 ** (bits - 1)
+    a = 60.0 * rng.standard_normal((6, n))
+    noise = rng.standard_normal((n, 6))
+    code = np.clip(np.round(((a + noise.T * rms) * sens) / q), -top, top - 1)
+    volts, acc = np.empty((6, n)), np.empty((6, n))
+    clipped = kernels.quantise(a, noise, rms, sens, q, float(top), volts, acc)
+    np.testing.assert_array_equal(volts, code * q)
+    np.testing.assert_array_equal(acc, code * q / sens)
+    assert clipped == np.count_nonzero((code == -top) | (code == top - 1)) > 0
