@@ -8,7 +8,8 @@ Prints:
   CPU time of each path (all processes);
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
-  platform's streams (goal: <= 10 % slower), over runs of ``--tap-duration`` seconds;
+  platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
+  on the full-rate ``platform/*``), over runs of ``--tap-duration`` seconds;
 * the peak memory (``VmHWM`` of ``/proc/<pid>/status``) of each node process after one long run of each
   of ``--memory-runs`` seconds (fresh processes for each).
 
@@ -72,7 +73,7 @@ def campaign_comparison(duration_s: float | None) -> None:
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     prep = time.perf_counter() - t0  # setup and excitation planning: the same for both paths
-    wall_in = wall_nodes = cpu_in = cpu_client = 0.0
+    wall_in = wall_nodes = cpu_in = cpu_client = simulated = 0.0
     statuses = []
     t0 = time.perf_counter()
     with NodeExecutor(cfg, f"bn{uuid.uuid4().hex[:6]}") as ex:
@@ -84,13 +85,13 @@ def campaign_comparison(duration_s: float | None) -> None:
             wall_in += time.perf_counter() - t0
             cpu_in += time.process_time() - c0
             c0, t0 = time.process_time(), time.perf_counter()
-            ex(setup, spec)
+            result = ex(setup, spec)
             wall_nodes += time.perf_counter() - t0
             cpu_client += time.process_time() - c0
-            statuses.append(dict(ex.last_status))
+            simulated += result.duration_s  # the broadband run has its schedule's length
+            statuses.append(ex.run_statuses())
         cpu1 = node_cpu(ex)
     cpu_nodes = {n: cpu1[n] - cpu0[n] for n in cpu1}
-    simulated = len(runs) * setup.duration_s
     print(f"campaign: {len(runs)} runs, {simulated:g} s simulated (+ {prep:.2f} s setup and excitation "
           f"planning, common to both)")
     print(f"  in process:        wall {wall_in:7.2f} s, {simulated / wall_in:6.1f}x real time; CPU {cpu_in:6.2f} s")
@@ -98,7 +99,7 @@ def campaign_comparison(duration_s: float | None) -> None:
           f"{sum(cpu_nodes.values()) + cpu_client:6.2f} s (" + ", ".join(
               f"{n} {c:.2f}" for n, c in cpu_nodes.items()) + f", client {cpu_client:.2f}); "
           f"+ {startup:.1f} s to start router and nodes")
-    print(f"  ratio nodes / in process: wall {wall_nodes / wall_in:.3f} (goal <= 1.25), with start-up "
+    print(f"  ratio nodes / in process: wall {wall_nodes / wall_in:.3f} (goal <= 0.6: a pipeline), with start-up "
           f"{(wall_nodes + startup) / wall_in:.3f}; CPU {(sum(cpu_nodes.values()) + cpu_client) / cpu_in:.3f}")
     block = setup.block_size
     for node in ("platform", "meter"):
@@ -112,20 +113,21 @@ def campaign_comparison(duration_s: float | None) -> None:
     print(f"  estimator consumed {samples / busy:12,.0f} samples/s (accelerometers, sensors, drive, phase)")
 
 
-def tap_scaling(duration_s: float, taps: list[int]) -> None:
+def tap_scaling(duration_s: float, taps: list[int], streams: str = "monitor") -> None:
     cfg = bench_cfg()
     bench = f"bt{uuid.uuid4().hex[:6]}"
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     base = None
-    print(f"extra `bench tap` subscribers on cmfm/{bench}/platform/* ({len(runs)} runs of {duration_s:g} s; "
+    pattern = f"{keys.bench_root(bench)}/platform/{'monitor/' if streams == 'monitor' else ''}*"
+    print(f"extra `bench tap` subscribers on {pattern} ({len(runs)} runs of {duration_s:g} s; "
           f"each tap is a process of its own, competing for the same cores):")
     with NodeExecutor(cfg, bench) as ex:
         rendezvous = ex.params.rendezvous
         for n in [*taps, taps[0]]:  # the first count again at the end: the drift of the machine's load
             code = ("import sys; from bench.cli.tap import tap; "
                     "tap(sys.argv[1], [sys.argv[2]], duration_s=None, out=lambda line: None)")
-            procs = [subprocess.Popen([sys.executable, "-c", code, f"{keys.bench_root(bench)}/platform/*", rendezvous],
+            procs = [subprocess.Popen([sys.executable, "-c", code, pattern, rendezvous],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(n)]
             try:
                 time.sleep(2.0 + 0.3 * n)  # let the taps import and subscribe
@@ -171,11 +173,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="seconds per campaign run (default: config)")
     ap.add_argument("--tap-duration", type=float, default=10.0, help="seconds per run of the tap measurement")
     ap.add_argument("--taps", default="0,1,2,5,10", help="tap counts to measure ('' to skip)")
+    ap.add_argument("--tap-streams", choices=("monitor", "full"), default="monitor",
+                    help="the taps subscribe to the platform's monitor-rate or full-rate streams")
     ap.add_argument("--memory-runs", default="60,600", help="run lengths of the memory measurement [s] ('' skips)")
     args = ap.parse_args()
     campaign_comparison(args.duration)
     if args.taps:
-        tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")])
+        tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
     if args.memory_runs:
         memory([float(x) for x in args.memory_runs.split(",")])
 

@@ -5,15 +5,24 @@ meter, estimator) summed over the runs, the real-time factor (simulated time / w
 aim 100x), the peak memory, and the meter simulation against ``scipy.signal.lsim`` on the same state
 space and input (goal >= 20x faster at <= 1e-6 relative difference), measured in this process.
 
+Then, in the same process, each stage's *floor* (``benchmarks/floors.py``: the kernels issue 10 names,
+one library call each per simulated second, on the stage's own sizes) and the ratio stage / floor
+(goal <= 1.3x), and the first-run cost of the compiled kernel (numba) in a fresh cache directory.
+
 Run: ``python benchmarks/campaign.py [--duration SECONDS]`` (default: the config's 60 s runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
+import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy loads OpenBLAS, as the CLI does)
 import numpy as np
 from scipy import signal
 
@@ -22,6 +31,16 @@ from bench.lab.executor import InProcessExecutor
 from bench.lab.reproduce import run_campaign
 from bench.runs.setup import lab_setup
 from meter.simulation import ModalSimulator
+
+try:
+    from meter import kernels
+except ImportError:  # a tree without the compiled kernels (to measure "before" with the same script)
+    kernels = None
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from floors import estimator_floor, meter_floor, platform_floor  # noqa: E402
+
+STAGE_FLOORS = {"excitation_platform": platform_floor, "meter": meter_floor, "estimator": estimator_floor}
 
 
 def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
@@ -43,24 +62,88 @@ def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
     return t_lsim / t_sim, rel
 
 
+def first_run_cost() -> tuple[float, float]:
+    """First calls of the three compiled kernels in a fresh process: with an empty numba cache
+    (compiling), and again with that cache filled (loading) [s]."""
+    code = ("import time; import numpy as np; from meter import kernels as k; t0 = time.perf_counter(); "
+            "k.modal_recursion(np.full(2, 0.5 + 0j), np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
+            "z = np.zeros; k.real_modal_sections(z(1), z(1), z(1), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 2, 2)), "
+            "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
+            "k.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
+            "print(time.perf_counter() - t0)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = [float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                    check=True).stdout.split()[-1]) for _ in range(2)]
+    return out[0], out[1]
+
+
+def measure_floors(setup) -> dict[str, float]:
+    """Each stage's floor now [s per simulated s] (the meter's also with its 8 noise channels' draws)."""
+    out = {k: fn(setup, seconds=2, repeats=1) for k, fn in STAGE_FLOORS.items()}
+    out["meter_noise"] = meter_floor(setup, seconds=2, repeats=1, noise_channels=8)
+    return out
+
+
+class FlooredExecutor:
+    """The in-process executor, measuring every floor again just before each run: the floors and the
+    stages then see the same (drifting) machine load, weighted by the runs' durations."""
+
+    def __init__(self, ex, setup) -> None:
+        self.ex, self.setup = ex, setup
+        self.weighted = dict.fromkeys((*STAGE_FLOORS, "meter_noise"), 0.0)
+        self.floor_wall = 0.0
+
+    def __call__(self, setup, spec, progress=None):
+        t0 = time.perf_counter()
+        floors = measure_floors(self.setup)
+        self.floor_wall += time.perf_counter() - t0
+        result = self.ex(setup, spec, progress)
+        for k, v in floors.items():
+            self.weighted[k] += v * result.duration_s
+        return result
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
+    ap.add_argument("--block-size", type=int, default=None, help="samples per block (default: config)")
     args = ap.parse_args()
     cfg = load_config()
-    setup = lab_setup(cfg, args.duration)
+    setup = lab_setup(cfg, args.duration, args.block_size)
+    cpu0 = time.process_time()
     with InProcessExecutor(cfg) as ex:
-        results, wall = run_campaign(setup, ex)
+        floored = FlooredExecutor(ex, setup)
+        results, wall = run_campaign(setup, floored)
+    cpu = time.process_time() - cpu0 - floored.floor_wall  # the floors ran on an otherwise busy process
+    wall -= floored.floor_wall
     simulated = sum(r.duration_s for r in results.values())
     stage = {k: sum(getattr(r.times, k) for r in results.values()) for k in ("excitation_platform", "meter",
                                                                               "estimator")}
-    print(f"campaign: {len(results)} runs, {simulated:g} s simulated, wall {wall:.2f} s")
+    print(f"campaign: {len(results)} runs, {simulated:g} s simulated, wall {wall:.2f} s (without the floor "
+          f"measurements, {floored.floor_wall:.2f} s); this process had the CPU {cpu / wall:.0%} of that time")
     for k, v in stage.items():
         print(f"  {k:20s} {1e3 * v / simulated:7.2f} ms per simulated second ({v:.2f} s)")
     other = wall - sum(stage.values())
     print(f"  {'setup + analysis':20s} {other:7.2f} s")
     print(f"real-time factor: {simulated / wall:.1f}x (goal >= 50x)")
     print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    print("stage floors (benchmarks/floors.py, measured before each run, weighted by the runs' durations):")
+    for k, v in stage.items():
+        floor = floored.weighted[k] / simulated
+        per_s = v / simulated
+        print(f"  {k:20s} {1e3 * per_s:7.2f} ms, floor {1e3 * floor:6.2f} ms per simulated second: "
+              f"{per_s / floor:5.2f}x its floor (goal <= 1.3x)")
+        if k == "meter":
+            noisy = floored.weighted["meter_noise"] / simulated
+            print(f"  {'':20s} {'':10s} floor {1e3 * noisy:6.2f} ms with its 8 noise channels' draws: "
+                  f"{per_s / noisy:5.2f}x")
+    if kernels is not None:
+        print("compiled kernels (numba), first call in this process: " + ", ".join(
+            f"{k} {v:.3f} s" for k, v in kernels.first_call_s.items()))
+        compile_s, load_s = first_run_cost()
+        print(f"compiled kernels' first run in a fresh process: {compile_s:.2f} s with an empty cache "
+              f"(compiling), {load_s:.3f} s with the cache filled")
     ratio, rel = lsim_ratio(setup)
     print(f"meter simulation vs scipy.signal.lsim (10 s, 7 inputs): {ratio:.1f}x faster, max rel. diff {rel:.1e}")
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from meter.kernels import quantise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -85,18 +86,18 @@ class AccelerometerArray:
             raise ValueError("leg_acc contains NaN or inf")
         n = a.shape[1]
         p = self.params
-        noise = self._rng.standard_normal((n, N_LEGS)).T * self.noise_rms_m_s2
-        v = (a + noise) * p.sensitivity_v_per_m_s2
-        q = self.quantum_v
-        top = 2 ** (p.bits - 1)
-        code = np.clip(np.round(v / q), -top, top - 1)
-        n_clipped = int(np.count_nonzero((code == -top) | (code == top - 1)))
-        volts = code * q
+        noise = self._rng.standard_normal((n, N_LEGS))  # sample-major: the same stream for any block split
+        volts = np.empty((N_LEGS, n))
+        acceleration = np.empty((N_LEGS, n))
+        # Noise, sensitivity, rounding to the ADC step and clipping in one compiled pass (numpy's
+        # round(((a + noise) * sensitivity) / q) clipped, to the bit).
+        n_clipped = quantise(np.ascontiguousarray(a), noise, self.noise_rms_m_s2, p.sensitivity_v_per_m_s2,
+                             self.quantum_v, float(2 ** (p.bits - 1)), volts, acceleration)
         block = AccelerometerBlock(
             first_sample=self.first_sample,
             fs_hz=self.fs_hz,
             volts=volts,
-            acceleration=volts / p.sensitivity_v_per_m_s2,
+            acceleration=acceleration,
             n_clipped=n_clipped,
         )
         self.first_sample += n
@@ -159,4 +160,6 @@ class CasingAccelerometers:
         self._rng = np.random.default_rng(seed)
 
     def process(self, a0: np.ndarray) -> np.ndarray:
-        return a0 + self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
+        out = self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
+        out += a0
+        return out
