@@ -191,7 +191,7 @@ def _with(cfg, section, key, value=None):
     ({"config_toml": ("experiments", "bogus = 1")}, "unknown config key 'experiments.bogus'"),
     ({"duration_s": -1.0}, "duration_s.*must be positive, got -1.0"),
     ({"config_toml": ("excitation.random", "f_high_hz", 13000.0)}, "f_high_hz = 13000.0 Hz is not below Nyquist"),
-    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of 'single', 'broadband', 'table2', got 'bogus'"),
+    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of 'single', 'broadband', 'table2', 'noise_floor', got 'bogus'"),
     ({"spec": {"force_rms": [1.0, 2.0]}}, "spec.force_rms must be null or 6 finite non-negative numbers"),
     ({"block_size": 0}, "block_size must be a positive integer, got 0"),
     ({"run_id": ""}, "run_id must be a string"),
