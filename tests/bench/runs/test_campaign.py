@@ -86,7 +86,16 @@ def test_full_campaign_meets_the_acceptance_criteria():
     for row in t1["modes"]:
         assert row["experiment_hz"] == pytest.approx(row["as_built_hz"], rel=0.003), row
         assert row["experiment_damping_ratio"] == pytest.approx(row["as_built_damping_ratio"], rel=0.2), row
-    rows = t2["experiments"]
-    for r in rows[1:]:
-        assert r["model_rms_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.10), r
-    assert rows[0]["model_norm"] < 0.5 * rows[0]["measured_norm"]
+    rows = [r for r in t2["experiments"] if r["experiment"] != "floor"]
+    assert [r["experiment"] for r in rows] == [1, 2, 3, 4, 5]
+    # Issue 9 section 3's acceptance: the model with the measured floor within 5 % for all five, the model
+    # alone within 5 % for experiments 3-5, both normalised columns within 10 % of the paper's; and
+    # experiment 1 noise-limited (model about 0.2 of measured), Eq. 29's line form beside the Welch form.
+    for r in rows:
+        assert r["model_with_floor_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.05), r
+        assert r["measured_norm"] == pytest.approx(r["paper_measured_norm"], rel=0.10), r
+        assert r["model_norm"] == pytest.approx(r["paper_model_norm"], rel=0.10), r
+        assert r["lines_vs_welch"] == pytest.approx(1.0, abs=0.02), r
+    for r in rows[2:]:
+        assert r["model_rms_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.05), r
+    assert rows[0]["model_rms_rad"] / rows[0]["measured_rms_rad"] == pytest.approx(0.2, abs=0.05)
