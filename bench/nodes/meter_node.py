@@ -83,7 +83,11 @@ class MeterNode(RunNode):
             run.begin()
             self.node.set_state(f"running {run.run_id}")
             t0 = time.perf_counter()
-            outputs, phase_index = self._step.process(block.data)
+            try:
+                outputs, phase_index = self._step.process(block.data)
+            except (RuntimeError, ValueError) as exc:  # the library's own failure (e.g. the drive's start-up)
+                self.fail(run, f"meter: {exc}")
+                return
             run.stage_s += time.perf_counter() - t0
             flag = {"last": True} if last else None
             phase = self._pubs.get("phase")

@@ -114,3 +114,14 @@ def test_noise_floor_row_and_model_with_floor(short_table2):
     assert f == pytest.approx(np.sqrt(4 * n * 5.0 / a**2), rel=0.25)
     assert rows["floor"]["model_rms_rad"] < 0.1 * f
     assert t["line_grid"]["period_s"] == 19.0 and t["discard_s"] == 3.5
+
+
+def test_a_drive_that_finds_no_resonance_fails_the_run_naming_it():
+    from bench.lab.executor import RunIncomplete
+
+    cfg = merge(merge(load_config(), SHORT_RUN), {"meter": {"drive": {"search_half_width": 0.01}}})
+    setup = lab_setup(cfg, duration_s=2.0)
+    spec = next(r for r in campaign_runs(setup) if r.name == "table2_1")
+    # 87.0 Hz (1 +- 1 %) misses the built tube's 88.3 Hz.
+    with pytest.raises(RunIncomplete, match=r"node meter: .*drive start-up: no resonance .* search range"):
+        run_in_process(setup, spec)
