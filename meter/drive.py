@@ -95,7 +95,8 @@ class DriveParams:
     )
     amplitude_bandwidth_hz: float = param(0.5, "Hz", "Amplitude-loop bandwidth f_bw, likewise.")
     max_moment_factor: float = param(
-        5.0, "-", "Actuator limit: the drive moment G never exceeds this times the model's steady-state moment."
+        5.0, "-", "Actuator limit: the drive moment G never exceeds this times the steady-state moment of the plant "
+        "the loops are designed from (the measured one after a sweep start-up)."
     )
     lock_phase_tolerance_rad: float = param(
         0.02, "rad",
