@@ -5,6 +5,9 @@ Equation of motion in the legs-relative coordinates x_r = x - x_f (platform minu
     M x_r'' + D x_r' + K x_r = J^T f_legs - M a_f          (so M x'' = J^T f_legs - D x_r' - K x_r)
     f_legs = gain * i,   tau i' + i = i_cmd,   i_cmd = R^T F_cmd / gain
 
+The hardware's input is the coil current command i_cmd (:meth:`LinearPlatform.process_currents`, what
+the controller's drive stream carries); ``process`` takes the equivalent Cartesian command F_cmd.
+
 with K = J^T diag(k) J, D = J^T diag(c) J (see :mod:`stewart.geometry`), F_cmd the Cartesian
 force/moment command at P and a_f the floor's rigid-body acceleration about P's rest position. Gravity
 is left out (the static sag is the equilibrium; the preload's geometric stiffness is neglected).
@@ -179,6 +182,31 @@ class PlatformBlock:
         return self.platform_acceleration.shape[1]
 
 
+def force_to_current(params: PlatformParams) -> np.ndarray:
+    """The static map (6, 6) i_cmd = R^T F_cmd / gain: coil current commands [A] for a Cartesian
+    force/moment command F_cmd at P [N, N m], from the actuator geometry and the coil's motor constant.
+
+    This is the output transformation a shaker controller is configured with (legs and motor constants
+    from the drawing and the data sheet), not a dynamic model of the platform.
+    """
+    return force_to_legs(params.legs) / params.coil.gain_n_per_a
+
+
+def current_to_force_command(params: PlatformParams) -> np.ndarray:
+    """The inverse of :func:`force_to_current` (6, 6): the Cartesian command F_cmd = gain J^T i_cmd
+    [N, N m] whose coil currents are i_cmd [A] (R^T = J^-T)."""
+    return params.coil.gain_n_per_a * jacobian(params.legs).T
+
+
+def _currents(current_cmd) -> np.ndarray:
+    i = np.asarray(current_cmd, dtype=float)
+    if i.ndim != 2 or i.shape[0] != 6:
+        raise ValueError(f"current_cmd must have shape (6, n), got {i.shape}")
+    if not np.all(np.isfinite(i)):
+        raise ValueError("current_cmd contains NaN or inf")
+    return i
+
+
 def check_inputs(force_cmd, floor_acc) -> tuple[np.ndarray, np.ndarray]:
     """Validate ``process`` inputs: (6, n) finite force command, floor (6, n) or None (zeros)."""
     f = np.asarray(force_cmd, dtype=float)
@@ -228,6 +256,10 @@ class LinearPlatform:
         if v_rel_m_s is not None:
             s[6:12] = np.asarray(v_rel_m_s, dtype=float)
         self._sim.set_state(s)
+
+    def process_currents(self, current_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
+        """Advance by one block driven by the six coil current commands i_cmd (6, n) [A]; see :meth:`process`."""
+        return self.process(current_to_force_command(self.params) @ _currents(current_cmd), floor_acc)
 
     def process(self, force_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
         """Advance by one block.

@@ -34,7 +34,7 @@ from stewart.geometry import (
     jacobian,
     leg_vectors,
 )
-from stewart.linear import PlatformBlock, check_inputs
+from stewart.linear import PlatformBlock, _currents, check_inputs, current_to_force_command
 from stewart.params import PlatformParams
 
 #: Projected legs shorter than this fraction of the longest contribute nothing and are dropped.
@@ -160,6 +160,16 @@ class PymunkPlanarPlatform:
             return f_cmd
         f, self._coil_zi = signal.lfilter(*self._coil_ba, f_cmd, axis=1, zi=self._coil_zi)
         return f
+
+    def process_currents(self, current_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
+        """Advance by one block driven by coil current commands (6, n) [A]; see
+        :meth:`stewart.linear.LinearPlatform.process_currents`."""
+        f = current_to_force_command(self.params) @ _currents(current_cmd)
+        # Planar currents map back to out-of-plane components at rounding level only: those are zero.
+        oop = list(OUT_OF_PLANE)
+        tiny = np.abs(f[oop]) <= 1e-9 * (np.max(np.abs(f)) if f.size else 0.0)
+        f[oop] = np.where(tiny, 0.0, f[oop])
+        return self.process(f, floor_acc)
 
     def process(self, force_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
         """Advance by one block; see :meth:`stewart.linear.LinearPlatform.process`."""

@@ -1,9 +1,9 @@
 """Node commands of the ``bench`` CLI: one node, the whole bench up/down, tapping a stream.
 
-* ``bench platform|meter|estimator``: run one node process (the commands of :mod:`bench.nodes.entry`:
-  ``--bench``, ``--connect``, ``--listen``, ``--zenoh-config``, ``--config``; ``--realtime`` for the
+* ``bench controller|platform|meter|estimator``: run one node process (the commands of
+  :mod:`bench.nodes.entry`: ``--bench``, ``--connect``, ``--listen``, ``--zenoh-config``, ``--config``; ``--realtime`` for the
   platform);
-* ``bench up``: the rendezvous router and the three nodes, in the foreground until Ctrl-C or
+* ``bench up``: the rendezvous router and the four nodes, in the foreground until Ctrl-C or
   ``bench down`` (``--rerun``: also show the streams in a live Rerun viewer);
 * ``bench down``: stop a running bench by name;
 * ``bench tap KEY``: rates, gaps, rejections and channel statistics of a stream.
@@ -31,8 +31,8 @@ from bench.options import (
 
 
 def register(cli: click.Group) -> None:
-    """Add ``platform``, ``meter``, ``estimator``, ``up``, ``down``, ``tap`` and ``conformance`` to the
-    ``bench`` group."""
+    """Add ``controller``, ``platform``, ``meter``, ``estimator``, ``up``, ``down``, ``tap`` and
+    ``conformance`` to the ``bench`` group."""
     for cmd in (*NODE_COMMANDS, up_command, down_command, tap_command, conformance_command):
         cli.add_command(cmd)
 
@@ -69,7 +69,7 @@ def conformance_command(node: str, bench: str, config_path: Path | None, duratio
 @needs("zenoh")
 def up_command(ctx: click.Context, bench: str, config_path: Path | None, realtime: bool, rerun_live: bool,
                log_dir: Path | None) -> None:
-    """Start the rendezvous router and the three nodes; stay until Ctrl-C, `bench down` or a node exits."""
+    """Start the rendezvous router and the four nodes; stay until Ctrl-C, `bench down` or a node exits."""
     from contextlib import ExitStack
 
     from bench.config import build, load_config

@@ -5,7 +5,8 @@ this process on the in-memory bus.
 
 1. ``cmd/start_run`` to every node in the dataflow graph's start order (consumers first, the source
    last); a node that refuses (bad config or command) raises :class:`RunIncomplete` naming it and why;
-2. let the source stream (:meth:`BenchClient.drive`: in process, the platform node's loop runs here),
+2. let the source stream (:meth:`BenchClient.drive`: in process, the controller's and the platform's loops
+   run here),
    watching liveliness and ``cmd/run_status``: a node that reports an error, or is lost, ends the run;
 3. check that every stream the graph marks as needed arrived complete: the producer's published count
    and each consumer's received count against the run's sample count (:func:`check_complete`);
@@ -30,6 +31,7 @@ import numpy as np
 from bench.config import build
 from bench.errors import RunFailed
 from bench.nodes.common import NODE_NAMES, START_ORDER, setup_payload, stream_rates
+from bench.nodes.controller_node import ABORT_PREFIX, ControllerNode
 from bench.nodes.estimator_node import RESULT_STREAM, EstimatorNode, decode_result
 from bench.nodes.graph import GRAPH, StreamRates
 from bench.nodes.memory_bus import MemoryHub
@@ -45,6 +47,10 @@ Progress = Callable[[int], None]
 
 class RunIncomplete(RunFailed, RuntimeError):
     """A run that did not complete: the message names the node or stream and why."""
+
+
+class RunAborted(RunIncomplete):
+    """The controller stopped the run at an abort limit: ``controller: abort: <direction>, <band> ...``."""
 
 
 class BenchClient(Protocol):
@@ -118,9 +124,9 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
     except BaseException as exc:
         client.abort_all(run_id, f"run aborted by the client: {exc}")
         raise
-    crest = replies["platform"].get("crest_factor")
+    crest = replies["controller"].get("crest_factor")
     times = StageTimes(excitation_platform=status["platform"]["stage_s"], meter=status["meter"]["stage_s"],
-                       estimator=status["estimator"]["stage_s"])
+                       estimator=status["estimator"]["stage_s"], controller=status["controller"]["stage_s"])
     return RunResult(spec, result, setup.duration_s, n_total, None if crest is None else np.asarray(crest), times)
 
 
@@ -140,6 +146,8 @@ def watch(client: BenchClient, run_id: str, n_total: int, progress: Progress | N
                 raise RunIncomplete(f"run incomplete: node {name} lost run {run_id} (it now has "
                                     f"{run['run_id']}; restarted?)")
             if run["state"] in (RunState.ERROR, RunState.ABORTED):
+                if str(run["error"]).startswith(ABORT_PREFIX):
+                    raise RunAborted(run["error"])
                 raise RunIncomplete(f"run incomplete: node {name}: {run['error']}")
         est = runs["estimator"]
         if est is not None:
@@ -176,11 +184,9 @@ def check_complete(runs: Mapping[str, Any], spec: RunSpec, n_total: int, rates: 
                    block_size: int) -> None:
     """RunIncomplete unless every stream the graph needs complete was published and received whole."""
     problems = []
-    n_blocks = -(-n_total // block_size)
     plat = runs["platform"]
-    if plat["samples"] != n_total or plat["blocks"] != n_blocks:
-        problems.append(f"node platform streamed {plat['samples']} of {n_total} samples in {plat['blocks']} "
-                        f"of {n_blocks} blocks")
+    if plat["samples"] != n_total:
+        problems.append(f"node platform streamed {plat['samples']} of {n_total} samples")
     for stream in GRAPH.required(spec.drive_on):
         n = rates.samples(stream, n_total)
         got = runs[stream.node].get("published", {}).get(stream.name)
@@ -221,7 +227,8 @@ class InProcessExecutor:
         self.rates = stream_rates(cfg)
         self.hub = MemoryHub("inprocess", build(TransportParams, cfg["transport"], "transport"))
         self.bench = self.hub.bench
-        self.nodes = {"platform": PlatformNode(self.hub.node("platform"), self.rates),
+        self.nodes = {"controller": ControllerNode(self.hub.node("controller"), self.rates),
+                      "platform": PlatformNode(self.hub.node("platform"), self.rates),
                       "meter": MeterNode(self.hub.node("meter"), self.rates),
                       "estimator": EstimatorNode(self.hub.node("estimator"), self.rates)}
         missing = set(GRAPH.node_names) - set(self.nodes)
@@ -256,12 +263,18 @@ class InProcessExecutor:
         return {name: self.hub.call(name, "run_status")["run"] for name in NODE_NAMES}
 
     def drive(self, progress: Progress | None) -> None:
-        source = self.nodes["platform"]
-        source.on_progress = progress
+        """Run the feedback loop on this thread: the controller's step (lead frames, then drive for what
+        it observed), the platform's step (its outputs reach the meter, the estimator and, queued, the
+        controller), until neither has anything left to do."""
+        controller, platform = self.nodes["controller"], self.nodes["platform"]
+        platform.on_progress = progress
         try:
-            source.serve_pending()
+            while True:
+                moved = controller.serve_pending()
+                if not platform.serve_pending() and not moved:
+                    return
         finally:
-            source.on_progress = None
+            platform.on_progress = None
 
     def result_bytes(self, run_id: str, part: str = "spectrum") -> bytes:
         return self.hub.query("estimator", RESULT_STREAM, {"run_id": run_id, **({"part": part} if part != "spectrum" else {})})

@@ -394,7 +394,7 @@ class NodeExecutor:
                                f"{name}'s {zid}; refused")
 
     def drive(self, progress: Progress | None) -> None:
-        """The platform node streams by itself once started."""
+        """The controller node starts the run by itself once started (its lead frames)."""
 
     def result_bytes(self, run_id: str, part: str = "spectrum") -> bytes:
         key = keys.stream(self.bench, "estimator", RESULT_STREAM)

@@ -1,4 +1,4 @@
-"""The command line of one node process: ``platform``, ``meter``, ``estimator``.
+"""The command line of one node process: ``controller``, ``platform``, ``meter``, ``estimator``.
 
 The same click commands are ``python -m bench.nodes NAME ...`` (how the executor and ``bench up`` start
 the nodes, see :func:`bench.lab.node_executor.node_argv`) and ``bench NAME ...`` (registered by
@@ -22,6 +22,19 @@ from bench.options import bench_option, config_option, realtime_option, transpor
 
 def _str(path: Path | None) -> str | None:
     return None if path is None else str(path)
+
+
+@click.command("controller", help=node_help("controller"))
+@bench_option
+@transport_options
+@config_option
+@click.pass_context
+@needs("zenoh")
+def controller_command(ctx: click.Context, bench: str, connect: tuple[str, ...], listen: tuple[str, ...],
+                       zenoh_config: Path | None, config_path: Path | None) -> None:
+    from bench.nodes.controller_node import serve
+
+    ctx.exit(serve(bench, list(connect), list(listen), _str(zenoh_config), _str(config_path)))
 
 
 @click.command("platform", help=node_help("platform"))
@@ -64,7 +77,7 @@ def estimator_command(ctx: click.Context, bench: str, connect: tuple[str, ...], 
     ctx.exit(serve(bench, list(connect), list(listen), _str(zenoh_config), _str(config_path)))
 
 
-NODE_COMMANDS: tuple[click.Command, ...] = (platform_command, meter_command, estimator_command)
+NODE_COMMANDS: tuple[click.Command, ...] = (controller_command, platform_command, meter_command, estimator_command)
 """The node commands (the launcher, not this order, decides the start order)."""
 
 

@@ -100,6 +100,10 @@ class Stream:
         received (the executor checks the counters of both).
     rerun : tuple of (entity, first row, end row)
         Rerun entities the stream's rows are shown on (:mod:`bench.recording.blueprint`).
+    feedback : tuple of str
+        Consumers (of ``consumers``) whose edge closes a feedback loop: the controller observing the
+        accelerometers its drive produced. The start order ignores these edges, so the loop's own
+        source (the controller) is armed last and starts the run.
     block : str
         What one block holds (for the docs).
     doc : str
@@ -117,10 +121,18 @@ class Stream:
     complete: bool = True
     rerun: tuple[tuple[str, int, int], ...] = ()
     block: str = "block_size"
+    feedback: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.channels) != len(self.units):
             raise ValueError(f"stream {self.path}: {len(self.channels)} channels but {len(self.units)} units")
+        stray = [c for c in self.feedback if c not in self.consumers]
+        if stray:
+            raise ValueError(f"stream {self.path}: feedback edge to {stray[0]!r}, which is not a consumer")
+
+    def forward_consumers(self) -> tuple[str, ...]:
+        """The consumers over forward (not feedback) edges."""
+        return tuple(c for c in self.consumers if c not in self.feedback)
 
     @property
     def path(self) -> str:
@@ -184,18 +196,26 @@ class Graph:
                      if node in s.consumers and (drive_on is None or s.when.applies(drive_on)))
 
     def start_order(self) -> tuple[str, ...]:
-        """Nodes in the order a run is started: every consumer before its producers (sources last)."""
+        """Nodes in the order a run is started: every consumer before its producers (sources last).
+
+        Feedback edges (:attr:`Stream.feedback`) do not count: the node a loop starts from (the
+        controller, whose lead frames begin the run) is armed after the nodes it feeds."""
         order: list[str] = []
         remaining = list(self.node_names)
         while remaining:
-            # A node is ready when every node consuming its outputs is already armed.
+            # A node is ready when every node consuming its outputs (forward edges) is already armed.
             ready = [n for n in remaining
-                     if all(c in order for s in self.outputs(n) for c in s.consumers if c != n)]
+                     if all(c in order for s in self.outputs(n) for c in s.forward_consumers() if c != n)]
             if not ready:
                 raise ValueError(f"the dataflow graph has a cycle among {', '.join(remaining)}")
             order.append(ready[0])
             remaining.remove(ready[0])
         return tuple(order)
+
+    @property
+    def source(self) -> str:
+        """The node that starts a run (armed last)."""
+        return self.start_order()[-1]
 
     def required(self, drive_on: bool) -> tuple[Stream, ...]:
         """Streams a run with ``drive_on`` needs complete."""
@@ -204,20 +224,29 @@ class Graph:
 
 CASING_UNITS: tuple[str, ...] = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2", "rad/s^2", "rad/s^2")
 LEG_CHANNELS: tuple[str, ...] = tuple(f"leg{k}" for k in range(1, 7))
+COIL_CHANNELS: tuple[str, ...] = tuple(f"coil{k}" for k in range(1, 7))
 
 GRAPH = Graph(
     nodes=(
-        NodeSpec("platform", "excitation -> Stewart platform -> casing motion and leg accelerometers (the source)"),
+        NodeSpec("controller", "leg accelerometers -> the shaker controller's coil current drive (starts each run "
+                               "with its lead frames; open loop: a force program through its static output "
+                               "transformation)"),
+        NodeSpec("platform", "coil current drive -> Stewart platform -> casing motion and leg accelerometers"),
         NodeSpec("meter", "casing motion -> the as-built meter: sensors, casing accelerometers, drive, Delta-phi"),
         NodeSpec("estimator", "accelerometers + meter streams -> Welch cross-spectra, Delta-phi statistics"),
     ),
     streams=(
+        Stream("controller", "drive", COIL_CHANNELS, ("A",) * 6, Rate.FULL,
+               "the six voice-coil current commands i_cmd, the platform's only input; the controller streams "
+               "them ahead of the accelerometer samples it has observed",
+               consumers=("platform",), rerun=((bp.COIL_DRIVE, 0, 6),), block="at most block_size"),
         Stream("platform", "casing", CASING_AXES, CASING_UNITS, Rate.FULL,
                "casing motion a0 at the meter origin, physical: the meter's input",
                consumers=("meter",), rerun=((bp.CASING_LINEAR, 0, 3), (bp.CASING_ANGULAR, 3, 6))),
         Stream("platform", "accelerometers", LEG_CHANNELS, ("m/s^2",) * 6, Rate.FULL,
                "the six leg accelerometers (leg-axial) as the DAQ reads them: noise, 24-bit quantisation, "
-               "clipping", consumers=("estimator",), rerun=((bp.LEG_ACCELEROMETERS, 0, 6),)),
+               "clipping; the controller observes them (a feedback edge)", consumers=("estimator", "controller"),
+               feedback=("controller",), rerun=((bp.LEG_ACCELEROMETERS, 0, 6),)),
         Stream("meter", "sensors", ("s1", "s2"), ("m", "m"), Rate.FULL,
                "pick-off sensor signals as measured (as-built gains, crosstalk, noise)",
                consumers=("estimator",), rerun=((bp.SENSORS, 0, 2),)),

@@ -1,134 +1,114 @@
-"""The platform node (``bench platform``): excitation -> Stewart platform -> accelerometers, streamed.
+"""The platform node (``bench platform``): the hardware. Coil current drive in, casing motion and leg
+accelerometers out.
 
 Per run (``cmd/start_run``, see :mod:`bench.nodes.common`) it builds the platform stage
-(``bench.runs.setup.make_platform_stage``) and, on its main thread, publishes block by block its output
-streams in the dataflow graph:
+(``bench.runs.setup.make_platform_stage``) and waits for its input in the dataflow graph,
+``controller/drive`` (six coil current commands [A] at fs). Each drive block goes through the platform,
+and the node publishes one block on each of its output streams:
 
 * ``platform/casing``: a0 at the meter origin, physical [m/s^2, rad/s^2] (the meter's input);
-* ``platform/accelerometers``: the six leg accelerometers as the DAQ reads them [m/s^2].
+* ``platform/accelerometers``: the six leg accelerometers as the DAQ reads them [m/s^2] (to the
+  estimator, and back to the controller: the feedback edge).
 
-It is the source of the chain: as fast as possible, held back by the consumers through congestion
-control BLOCK (back-pressure), or paced at the sample clock with ``--realtime`` (block ``[a, a + n)`` is
-published at ``(a + n) / fs`` after the start, when real hardware would have it). The last block of a
-run carries ``"last": true`` in its header; then the node flushes (the router holds every block) and
-reports ``done`` with its counters, the multi-sine crest factor and its stage time.
+It never invents drive: it waits for it on its main thread (:mod:`bench.nodes.loop_node`), with the
+abort and stop checks; a run whose drive stops for ``[transport] drive_wait_s`` fails naming the stream.
+With ``--realtime`` block ``[a, a + n)`` is published at ``(a + n) / fs`` after the first drive block,
+when real hardware would have it. The last block of a run carries ``"last": true``; then the node
+flushes (the router holds every block) and reports ``done`` with its counters and stage time.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
-import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
-from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
-from bench.nodes.graph import StreamRates
+from bench.nodes.common import Bus, RunRecord, RunRequest
+from bench.nodes.graph import GRAPH, StreamRates
+from bench.nodes.loop_node import LoopNode
 from bench.runs.setup import make_platform_stage
+from bench.runs.stages import PlatformStage
+from bench.transport.codec import Block
 from bench.transport.params import TransportParams
 
 log = logging.getLogger(__name__)
 
 
+@dataclass
+class _Streaming:
+    stage: PlatformStage
+    pubs: dict[str, Any] = field(default_factory=dict)
+    t_start: float | None = None
 
-class PlatformNode(RunNode):
+
+class PlatformNode(LoopNode):
     """The platform's run protocol; :meth:`loop` runs on the process's main thread."""
 
     name = "platform"
 
     def __init__(self, node: Bus, rates: StreamRates, realtime: bool = False,
                  idle_poll_s: float = TransportParams.idle_poll_s):
-        super().__init__(node, rates)
+        (source,) = GRAPH.inputs(self.name)
+        super().__init__(node, rates, source, idle_poll_s)
         self.realtime = realtime
-        self.idle_poll_s = idle_poll_s
-        """How often the idle main loop looks for a stop request [s] (``[transport] idle_poll_s``)."""
-        self._queue: queue.Queue[tuple[RunRecord, Any]] = queue.Queue()
-        self._abort_event = threading.Event()
         self.on_progress: Callable[[int], None] | None = None
         """Called with the number of samples after each published block (the in-process progress bar)."""
 
     def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
-        stage, crest = make_platform_stage(req.setup, req.spec)
+        stage = make_platform_stage(req.setup, req.spec)
         run = RunRecord(req, extra={"blocks": 0, "longest_put_s": 0.0, "realtime": self.realtime, "published": {},
-                                   "crest_factor": None if crest is None else [float(c) for c in crest]})
-        self._queue.put((run, stage))
-        return run, {"crest_factor": run.extra["crest_factor"]}
+                                   "streams": {self.source.path: {"blocks": 0, "samples": 0, "last": False}}})
+        self.queue_run(run, _Streaming(stage))
+        return run, {}
 
-    def on_abort(self, run: RunRecord) -> None:
-        self._abort_event.set()
+    def start(self, run: RunRecord, ctx: _Streaming) -> None:
+        ctx.pubs = self.publishers(run.request)
 
-    def loop(self) -> None:
-        """Serve runs until the node is asked to stop."""
-        while not self.node.stopping:
-            try:
-                run, stage = self._queue.get(timeout=self.idle_poll_s)
-            except queue.Empty:
-                continue
-            self._serve(run, stage)
+    def stop(self, run: RunRecord, ctx: _Streaming) -> None:
+        for p in ctx.pubs.values():
+            p.close()
 
-    def serve_pending(self) -> None:
-        """Stream every run armed so far, on this thread (the in-process bench's source loop)."""
-        while True:
-            try:
-                run, stage = self._queue.get_nowait()
-            except queue.Empty:
+    def waiting(self, run: RunRecord, ctx: _Streaming, idle_s: float) -> None:
+        if idle_s >= self.node.params.drive_wait_s:
+            self.fail(run, f"platform: no drive on {self.source.path} for {idle_s:.0f} s at sample {run.samples} "
+                           f"of {run.request.n_total} ([transport] drive_wait_s)")
+
+    def take(self, run: RunRecord, ctx: _Streaming, block: Block) -> None:
+        if not self.check_order(run, block, run.samples):
+            return
+        got = run.extra["streams"][self.source.path]
+        got["blocks"] += 1
+        got["samples"] += block.n_samples
+        last = block.end_sample == run.request.n_total
+        got["last"] = last
+        n = block.n_samples
+        t0 = time.perf_counter()
+        out = ctx.stage.process(block.data)
+        run.stage_s += time.perf_counter() - t0
+        if self.realtime:
+            if ctx.t_start is None:
+                ctx.t_start = time.monotonic() - block.first_sample / run.request.setup.fs_hz
+            delay = ctx.t_start + block.end_sample / run.request.setup.fs_hz - time.monotonic()
+            if delay > 0 and self._abort_event.wait(delay):
                 return
-            self._serve(run, stage)
-
-    def _serve(self, run: RunRecord, stage) -> None:
-        if not run.active:  # superseded before it began
-            return
-        self._abort_event.clear()
-        if not run.active:
-            return
-        try:
-            self._stream(run, stage)
-        except Exception as exc:  # a library error: report it, stay up for the next run
-            log.exception("run %s failed", run.run_id)
-            self.fail(run, f"platform: {type(exc).__name__}: {exc}")
-
-    def _stream(self, run: RunRecord, stage) -> None:
-        req = run.request
-        fs, n_total, block = req.setup.fs_hz, req.n_total, req.setup.block_size
-        pubs = self.publishers(req)
-        casing, acc = pubs["casing"], pubs["accelerometers"]
-        try:
-            with self.lock:
-                run.begin()
-                self.node.set_state(f"running {run.run_id}")
-            t_start = time.monotonic()
-            done = 0
-            while done < n_total:
-                if self.node.stopping or self._abort_event.is_set() or not run.active:
-                    return
-                n = min(block, n_total - done)
-                t0 = time.perf_counter()
-                out = stage.process(n)
-                run.stage_s += time.perf_counter() - t0
-                if self.realtime:
-                    delay = t_start + (done + n) / fs - time.monotonic()
-                    if delay > 0 and self._abort_event.wait(delay):
-                        return
-                last = {"last": True} if done + n == n_total else None
-                t0 = time.perf_counter()
-                casing.put(out.casing_acceleration, meta=last)
-                acc.put(out.leg_acceleration_measured, meta=last)
-                run.extra["longest_put_s"] = max(run.extra["longest_put_s"], time.perf_counter() - t0)
-                done += n
-                run.samples = done
-                run.extra["blocks"] += 1
-                run.extra["published"] = {name: p.samples for name, p in pubs.items()}
-                if self.on_progress is not None:
-                    self.on_progress(n)
+        flag = {"last": True} if last else None
+        t0 = time.perf_counter()
+        ctx.pubs["casing"].put(out.casing_acceleration, meta=flag)
+        ctx.pubs["accelerometers"].put(out.leg_acceleration_measured, meta=flag)
+        run.extra["longest_put_s"] = max(run.extra["longest_put_s"], time.perf_counter() - t0)
+        run.samples = block.end_sample
+        run.extra["blocks"] += 1
+        run.extra["published"] = {name: p.samples for name, p in ctx.pubs.items()}
+        if self.on_progress is not None:
+            self.on_progress(n)
+        if last:
             # The router has every block once the flush returns; only then is the run done here.
             if self.node.flush():
                 self.complete(run)
             else:
                 self.fail(run, "platform: the router did not confirm the last blocks")
-        finally:
-            casing.close()
-            acc.close()
 
 
 def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh_config: str | None,

@@ -7,8 +7,8 @@ Layout (three tabs):
 
 * **Platform**: the platform pose in 3-D (platform box, meter casing box at its offset, six legs;
   displacement exaggerated, see ``[rerun] pose_exaggeration``) over the event log; beside them time
-  series of the six leg accelerometers and of the casing accelerations at the meter origin (Section 4.1:
-  linear a_x, a_y, a_z [m/s^2] and angular alpha_Rx, alpha_Ry, alpha_Rz [rad/s^2] in two plots, their units
+  series of the controller's coil current drive [A], the six leg accelerometers and of the casing
+  accelerations at the meter origin (Section 4.1: linear a_x, a_y, a_z [m/s^2] and angular alpha_Rx, alpha_Ry, alpha_Rz [rad/s^2] in two plots, their units
   differ).
 * **Meter**: sensor signals s1, s2 and y_act = (s1 - s2)/2, y_cor = (s1 + s2)/2 [m], drive moment M_act
   [N m], phase difference Delta-phi [rad], mass flow [kg/s], and estimator statistics.
@@ -44,6 +44,7 @@ PLATFORM_CASING = "platform/top/casing"
 PLATFORM_LEGS = "platform/legs"
 SIGNALS = "signals"
 LEG_ACCELEROMETERS = "signals/legs"
+COIL_DRIVE = "signals/controller/drive"
 CASING_LINEAR = "signals/casing/linear"
 CASING_ANGULAR = "signals/casing/angular"
 SENSORS = "signals/meter/sensors"
@@ -116,6 +117,7 @@ def build_blueprint(
             row_shares=[3, 1],
         ),
         rrb.Vertical(
+            _series(COIL_DRIVE, "Coil current drive [A]", time_window_s),
             _series(LEG_ACCELEROMETERS, "Leg accelerometers [m/s²]", time_window_s),
             _series(CASING_LINEAR, "Casing a_x, a_y, a_z [m/s²]", time_window_s),
             _series(CASING_ANGULAR, "Casing α_Rx, α_Ry, α_Rz [rad/s²]", time_window_s),

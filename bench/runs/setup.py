@@ -128,6 +128,7 @@ class StageTimes:
     excitation_platform: float = 0.0
     meter: float = 0.0
     estimator: float = 0.0
+    controller: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -260,11 +261,10 @@ def force_source(setup: LabSetup, spec: RunSpec):
     return RandomForces(setup.excitation.random, spec.force_rms, setup.fs_hz, spec.seed), None
 
 
-def make_platform_stage(setup: LabSetup, spec: RunSpec) -> tuple[PlatformStage, np.ndarray | None]:
-    forces, crest = force_source(setup, spec)
-    stage = PlatformStage(make_platform(setup.platform, setup.fs_hz),
-                          AccelerometerArray(setup.platform.accelerometer, setup.fs_hz), forces)
-    return stage, crest
+def make_platform_stage(setup: LabSetup, spec: RunSpec) -> PlatformStage:
+    """The platform hardware of a run: it takes the coil currents of the controller's drive stream."""
+    return PlatformStage(make_platform(setup.platform, setup.fs_hz),
+                         AccelerometerArray(setup.platform.accelerometer, setup.fs_hz))
 
 
 CASING_NOISE_STREAM = 1

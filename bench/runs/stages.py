@@ -4,8 +4,8 @@ Each stage binds library objects into one ``process`` step. The same objects run
 campaign loops over blocks) or inside a Zenoh node (a loop over messages); nothing here depends on the
 block size, so both give the same numbers.
 
-* :class:`PlatformStage`: excitation -> Stewart platform -> six leg accelerometers (the DAQ's view) and
-  the casing motion a0 at the meter origin (the physics the meter feels).
+* :class:`PlatformStage`: coil current commands -> Stewart platform -> six leg accelerometers (the DAQ's
+  view) and the casing motion a0 at the meter origin (the physics the meter feels).
 * :class:`DriveOnMeter`, :class:`DriveOffMeter` (a :class:`MeterStep`): a0 -> the as-built meter (tube,
   drive loop, sensors, phase demodulator) and the casing's accelerometers, by output stream.
 * :class:`EstimatorStage`: leg accelerometers + meter sensors + Delta-phi -> Welch cross-spectra of the
@@ -62,21 +62,20 @@ class PlatformOutput:
 
 
 class PlatformStage:
-    """Excitation forces (and optionally floor vibration) through the platform to its sensors."""
+    """The hardware: coil current commands (and optionally floor vibration) through the platform to its
+    sensors. It generates nothing itself: the drive comes from the controller (``controller/drive``)."""
 
-    def __init__(self, platform_sim, accelerometers: AccelerometerArray, forces: ForceSource,
-                 floor: ForceSource | None = None) -> None:
+    def __init__(self, platform_sim, accelerometers: AccelerometerArray, floor: ForceSource | None = None) -> None:
         self.platform = platform_sim
         self.accelerometers = accelerometers
-        self.forces = forces
         self.floor = floor
         self.first_sample = 0
 
-    def process(self, n: int) -> PlatformOutput:
-        """Advance by ``n`` samples."""
-        force = self.forces.next(n)
+    def process(self, current_cmd: np.ndarray) -> PlatformOutput:
+        """Advance by one block of coil current commands (6, n) [A]."""
+        n = np.shape(current_cmd)[1]
         floor = None if self.floor is None else self.floor.next(n)
-        block = self.platform.process(force, floor)
+        block = self.platform.process_currents(current_cmd, floor)
         measured = self.accelerometers.process(block.leg_acceleration)
         out = PlatformOutput(self.first_sample, block.casing_acceleration, measured.acceleration,
                              block.leg_elongation)

@@ -21,12 +21,12 @@ _SECONDS = (
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
     "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s", "heartbeat_s", "hung_after_s",
-    "silent_after_s", "link_settle_s", "recover_s",
+    "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s",
 )
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
-           "observer_capacity")
+           "observer_capacity", "drive_lead_blocks")
 
 
 @documented
@@ -194,7 +194,20 @@ class TransportParams:
         30.0, "s", "Executor: a run whose estimator makes no progress for this long is declared stalled."
     )
     # --- the nodes (bench.nodes) ---
-    idle_poll_s: float = param(0.1, "s", "Platform node: how often its idle main loop looks for a stop request.")
+    idle_poll_s: float = param(
+        0.1, "s", "Platform and controller nodes: how often their main loops look for a stop or abort request "
+        "while they wait.",
+    )
+    drive_lead_blocks: int = param(
+        2, "-",
+        "Controller node: blocks of drive an open-loop program streams ahead of the accelerometer samples it has "
+        "observed (its output buffer; the first ones are the run's lead frames).",
+    )
+    drive_wait_s: float = param(
+        30.0, "s",
+        "Platform node: a run whose drive stops arriving for this long fails, naming the stream "
+        "(the controller's; the executor's stall_timeout_s watches the whole chain).",
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.listen, list):  # from JSON or a config table

@@ -1,0 +1,137 @@
+"""The controller node (``bench controller``): leg accelerometers in, the coils' current drive out.
+
+The shaker controller of the bench, a node of its own between ``platform/accelerometers`` and
+``controller/drive`` so that either side can be replaced by hardware. Per run (``cmd/start_run``, see
+:mod:`bench.nodes.common`) it builds the run's program from the run spec
+(:func:`bench.runs.programs.run_program`) and, on its main thread (:mod:`bench.nodes.loop_node`):
+
+1. streams the drive the program has ready at once: its lead frames, which start the run (the controller
+   is the source of the graph's start order, armed last);
+2. feeds every accelerometer block that comes back to the program (``observe``) and streams the drive
+   that has become ready, in blocks of at most ``block_size`` samples cut on the ``block_size`` grid;
+3. once every accelerometer sample of the run is observed, reports ``done`` with the program's
+   ``accuracy`` and ``schedule`` in its run status.
+
+A :class:`~bench.runs.programs.ControlAbort` from the program ends the run with the error
+``controller: abort: <its message>`` (the executor stops the run on it; no table is written).
+The node uses only its drive and the six accelerometers: it never sees the platform model.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bench.nodes.common import Bus, RunRecord, RunRequest
+from bench.nodes.graph import GRAPH, StreamRates
+from bench.nodes.loop_node import LoopNode
+from bench.runs.programs import ControlAbort, Program, run_program
+from bench.transport.codec import Block
+from bench.transport.params import TransportParams
+
+log = logging.getLogger(__name__)
+
+ABORT_PREFIX = "controller: abort: "
+"""How a control abort's error begins (the executor reports it as it is)."""
+
+
+@dataclass
+class _Control:
+    program: Program
+    pubs: dict[str, Any] = field(default_factory=dict)
+    emitted: int = 0
+
+
+class ControllerNode(LoopNode):
+    """The controller's run protocol; :meth:`loop` runs on the process's main thread."""
+
+    name = "controller"
+
+    def __init__(self, node: Bus, rates: StreamRates, idle_poll_s: float = TransportParams.idle_poll_s):
+        (source,) = GRAPH.inputs(self.name)
+        super().__init__(node, rates, source, idle_poll_s)
+
+    def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
+        lead = self.node.params.drive_lead_blocks * req.setup.block_size
+        program = run_program(req.setup, req.spec, req.n_total, lead)
+        crest = getattr(program, "crest_factor", None)
+        schedule = program.schedule.as_dict()
+        run = RunRecord(req, extra={"blocks": 0, "published": {}, "accuracy": None, "schedule": schedule,
+                                   "crest_factor": None if crest is None else [float(c) for c in crest],
+                                   "streams": {self.source.path: {"blocks": 0, "samples": 0, "last": False}}})
+        self.queue_run(run, _Control(program))
+        return run, {"crest_factor": run.extra["crest_factor"], "schedule": schedule}
+
+    def start(self, run: RunRecord, ctx: _Control) -> None:
+        ctx.pubs = self.publishers(run.request)
+        self._emit(run, ctx)
+
+    def stop(self, run: RunRecord, ctx: _Control) -> None:
+        for p in ctx.pubs.values():
+            p.close()
+
+    def take(self, run: RunRecord, ctx: _Control, block: Block) -> None:
+        if not self.check_order(run, block, run.samples):
+            return
+        got = run.extra["streams"][self.source.path]
+        got["blocks"] += 1
+        got["samples"] += block.n_samples
+        got["last"] = block.end_sample == run.request.n_total
+        t0 = time.perf_counter()
+        try:
+            ctx.program.observe(block.data)
+        except ControlAbort as exc:
+            run.stage_s += time.perf_counter() - t0
+            self.fail(run, f"{ABORT_PREFIX}{exc}")
+            return
+        run.stage_s += time.perf_counter() - t0
+        run.samples = block.end_sample
+        self._emit(run, ctx)
+        if got["last"]:
+            run.extra["accuracy"] = ctx.program.accuracy()
+            if ctx.emitted != run.request.n_total:
+                self.fail(run, f"controller: the program drove {ctx.emitted} of {run.request.n_total} samples")
+            elif self.node.flush():
+                self.complete(run)
+            else:
+                self.fail(run, "controller: the router did not confirm the last blocks")
+
+    def waiting(self, run: RunRecord, ctx: _Control, idle_s: float) -> None:
+        if idle_s >= self.node.params.drive_wait_s:
+            self.fail(run, f"controller: no block on {self.source.path} for {idle_s:.0f} s at sample "
+                           f"{run.samples} of {run.request.n_total} ([transport] drive_wait_s)")
+
+    def _emit(self, run: RunRecord, ctx: _Control) -> None:
+        """Stream the drive the program has ready, cut on the block grid."""
+        t0 = time.perf_counter()
+        drive = ctx.program.drive_ready()
+        run.stage_s += time.perf_counter() - t0
+        n_total, block = run.request.n_total, run.request.setup.block_size
+        if ctx.emitted + drive.shape[1] > n_total:
+            raise ValueError(f"the program drove {ctx.emitted + drive.shape[1]} samples of a run of {n_total}")
+        pub = ctx.pubs["drive"]
+        i = 0
+        while i < drive.shape[1]:
+            a = ctx.emitted
+            n = min(drive.shape[1] - i, (a // block + 1) * block - a)
+            pub.put(np.ascontiguousarray(drive[:, i:i + n]), meta={"last": True} if a + n == n_total else None)
+            ctx.emitted += n
+            i += n
+            run.extra["blocks"] += 1
+        run.extra["published"] = {name: p.samples for name, p in ctx.pubs.items()}
+
+
+def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh_config: str | None,
+          config: str | None) -> int:
+    """Run the controller node until SIGINT/SIGTERM, ``cmd/shutdown`` or the launcher's exit."""
+    from bench.nodes.runner import open_node
+
+    with open_node("controller", bench, connect, listen, zenoh_config, config) as (node, rates):
+        c = ControllerNode(node, rates, node.params.idle_poll_s)
+        c.ready()
+        c.loop()
+    return 0
