@@ -318,7 +318,7 @@ from click.testing import CliRunner
 from bench.cli.main import cli
 from bench.nodes.entry import node_group
 out = {"help": CliRunner().invoke(cli, ["--help"]).stdout}
-for args in (["platform"], ["meter"], ["estimator"], ["up"], ["down"], ["tap", "cmfm/x/y"], ["reproduce"]):
+for args in (["controller"], ["platform"], ["meter"], ["estimator"], ["up"], ["down"], ["tap", "cmfm/x/y"], ["reproduce"]):
     r = CliRunner().invoke(cli, args, prog_name="bench")
     out[" ".join(args)] = [r.exit_code, r.stderr]
 r = CliRunner().invoke(node_group, ["meter"], prog_name="python -m bench.nodes")
@@ -332,7 +332,7 @@ def test_without_zenoh_the_node_commands_are_listed_and_say_what_to_install():
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     help_text = out.pop("help")
-    for name in ("platform", "meter", "estimator", "up", "down", "tap", "reproduce"):
+    for name in ("controller", "platform", "meter", "estimator", "up", "down", "tap", "reproduce"):
         assert f"\n  {name} " in help_text
     for key, (status, err) in out.items():
         assert status == EXIT_BAD_INPUT, (key, err)

@@ -16,6 +16,7 @@ import pytest
 
 from bench.config import load_config
 from bench.lab.executor import execute_run
+from bench.nodes.graph import GRAPH
 from bench.lab.node_executor import NodeExecutor, NodeFault
 from bench.transport.params import TransportParams
 from bench.runs.setup import campaign_runs, lab_setup
@@ -66,7 +67,7 @@ class _Heartbeats:
         return self._last.get(node)
 
 
-NAMES = ("router", "platform", "meter", "estimator")
+NAMES = ("router", *GRAPH.node_names)
 
 
 def _executor(*, exited=None, stopped=(), gone=None, beats_age=None, launched=True):

@@ -26,9 +26,26 @@ def test_splice_refuses_a_file_without_the_markers():
 
 def test_every_consumer_is_started_before_its_producer():
     for s in g.GRAPH.streams:
-        for c in s.consumers:
+        for c in s.forward_consumers():
             assert START_ORDER.index(c) < START_ORDER.index(s.node), (s.path, START_ORDER)
     assert set(START_ORDER) == set(g.GRAPH.node_names)
+
+
+def test_the_controller_closes_the_loop_and_starts_the_run():
+    """platform -> controller is the loop's feedback edge: the controller is armed last (the source)."""
+    acc, drive = g.GRAPH.stream("platform/accelerometers"), g.GRAPH.stream("controller/drive")
+    assert "controller" in acc.consumers and acc.feedback == ("controller",)
+    assert drive.consumers == ("platform",) and drive.channels == tuple(f"coil{k}" for k in range(1, 7))
+    assert set(drive.units) == {"A"}
+    assert START_ORDER[-1] == "controller" == g.GRAPH.source
+    assert START_ORDER.index("platform") < START_ORDER.index("controller")
+    # Without the mark the loop is a cycle, and a feedback mark must name a consumer.
+    nodes = (g.NodeSpec("a", "first"), g.NodeSpec("b", "second"))
+    ab = g.Stream("a", "x", ("v",), ("m",), g.Rate.FULL, "a to b", consumers=("b",))
+    ba = g.Stream("b", "y", ("v",), ("m",), g.Rate.FULL, "b to a", consumers=("a",), feedback=("a",))
+    assert g.Graph(nodes, (ab, ba)).start_order() == ("b", "a")
+    with pytest.raises(ValueError, match="feedback edge to 'c', which is not a consumer"):
+        g.Stream("b", "z", ("v",), ("m",), g.Rate.FULL, "b to a", consumers=("a",), feedback=("c",))
 
 
 def test_a_cycle_or_an_unknown_node_is_refused():

@@ -136,16 +136,16 @@ def _malformed(layout, fs):
 def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a):
     ex, setup, runs = bench_a
     rates = ex.rates
-    before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
+    consumers = sorted({c for layout in GRAPH.streams for c in layout.consumers})
+    before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in consumers}
     with open_session(ex.params, ex.bench, connect=[ex.data_endpoint]) as s:  # into the data path
         for layout in (s for s in GRAPH.streams if s.consumers):
-            (node,) = layout.consumers
             key = keys.stream(ex.bench, layout.node, layout.name)
             fs = rates.of(layout)
             pub = s.declare_publisher(key)
             deadline = time.monotonic() + HANG_S
             while not pub.matching_status.matching:
-                assert time.monotonic() < deadline, f"node {node} never subscribed to {key}"
+                assert time.monotonic() < deadline, f"nobody subscribed to {key}"
                 time.sleep(0.01)
             bad = _malformed(layout, fs)
             # The good block belongs to no run: it and its repeat (seq 0 again) are ignored before the
@@ -153,22 +153,24 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
             for payload in [_fake_block(layout, fs, seq=0), *bad.values(), _fake_block(layout, fs, seq=0)]:
                 pub.put(payload)
             pub.undeclare()
-            deadline = time.monotonic() + HANG_S
-            old = before[node]["subscribers"].get(key, {"received": 0, "rejected": {}})
-            while True:
-                sub = get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"][key]
-                if sub["received"] - old["received"] == 2 + len(bad):
-                    break
-                assert time.monotonic() < deadline, (f"node {node} received {sub['received'] - old['received']} "
-                                                     f"of the {1 + len(bad)} payloads on {key}")
-                time.sleep(0.05)
-            new_rejects = {f: sub["rejected"].get(f, 0) - old["rejected"].get(f, 0) for f in sub["rejected"]}
-            assert {f: c for f, c in new_rejects.items() if c} == dict.fromkeys(bad, 1), (key, sub)
-    after = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in ("meter", "estimator")}
-    # The good blocks belong to no run: ignored, never processed (2 on the meter's input, 2 x 4 on the estimator's).
-    assert after["meter"]["ignored_blocks"] - before["meter"]["ignored_blocks"] == 2
-    assert after["estimator"]["ignored_blocks"] - before["estimator"]["ignored_blocks"] == 8
-    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
+            for node in layout.consumers:
+                deadline = time.monotonic() + HANG_S
+                old = before[node]["subscribers"].get(key, {"received": 0, "rejected": {}})
+                while True:
+                    sub = get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["subscribers"][key]
+                    if sub["received"] - old["received"] == 2 + len(bad):
+                        break
+                    assert time.monotonic() < deadline, (f"node {node} received {sub['received'] - old['received']} "
+                                                         f"of the {1 + len(bad)} payloads on {key}")
+                    time.sleep(0.05)
+                new_rejects = {f: sub["rejected"].get(f, 0) - old["rejected"].get(f, 0) for f in sub["rejected"]}
+                assert {f: c for f, c in new_rejects.items() if c} == dict.fromkeys(bad, 1), (node, key, sub)
+    after = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S) for n in consumers}
+    # The good blocks belong to no run: ignored, never processed (2 per input: the meter's, platform's and
+    # controller's one input, 2 x 4 on the estimator's).
+    ignored = {n: after[n]["ignored_blocks"] - before[n]["ignored_blocks"] for n in consumers}
+    assert ignored == {"controller": 2, "estimator": 8, "meter": 2, "platform": 2}
+    assert set(GRAPH.node_names) <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
     result = ex(setup, runs["table2_1"])  # still working
     assert_same_result(result, run_in_process(setup, runs["table2_1"]))
 
@@ -208,7 +210,7 @@ def test_bad_start_run_is_refused_with_a_clear_error(bench_a, change, message):
     for node in ("estimator", "meter", "platform"):
         with pytest.raises(CommandError, match=message):
             call(ex.session, ex.bench, node, "start_run", payload, timeout_s=HANG_S)
-    assert {"platform", "meter", "estimator"} <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
+    assert set(GRAPH.node_names) <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
 
 
 def test_a_run_at_another_sample_rate_than_the_nodes_is_refused(bench_a):
@@ -335,7 +337,7 @@ def test_bench_up_and_down(tmp_path):
         params = build(TransportParams, params_cfg["transport"], "transport")
         with open_session(params, bench) as s:
             deadline = time.monotonic() + HANG_S
-            while alive_nodes(s, bench, timeout_s=HANG_S) != {"router", "platform", "meter", "estimator"}:
+            while alive_nodes(s, bench, timeout_s=HANG_S) != {"router", *GRAPH.node_names}:
                 assert up.poll() is None, f"bench up exited with status {up.returncode}"
                 assert time.monotonic() < deadline, f"the bench was not up within {HANG_S} s"
                 time.sleep(0.1)
