@@ -345,7 +345,7 @@ def test_bench_up_and_down(tmp_path):
         register(group)
         result = CliRunner().invoke(group, ["down", "--bench", bench, "--config", str(path)])
         assert result.exit_code == 0, result.output
-        assert "stopped estimator, meter, platform, router" in result.output
+        assert "stopped controller, estimator, meter, platform, router" in result.output
         out, _ = up.communicate(timeout=HANG_S)
         assert up.returncode == 0 and f"bench {bench!r} up" in out and f"bench {bench!r} down" in out
     finally:
@@ -367,16 +367,16 @@ def test_rerun_bridge_records_the_streams_of_a_run(bench_a, tmp_path, monkeypatc
     with RerunBridge(record, ex.bench, ex.rates, rerun_params(ex.cfg), rrd_path=path, live=False) as bridge:
         ex(setup, runs["table2_1"])
         deadline = time.monotonic() + HANG_S
-        # 25 blocks on each time stream the graph shows (drive on: all six), and the final PSD (runs
-        # shorter than 20 averages)
+        # 25 blocks on each time stream the graph shows (drive on: all seven, the controller's drive
+        # included), and the final PSD (runs shorter than 20 averages)
         n_time = sum(1 for s in GRAPH.streams if s.rerun and s.rate is not Rate.SPECTRUM)
-        assert n_time == 6
+        assert n_time == 7
         while bridge.blocks < n_time * 25 + 1:
             assert time.monotonic() < deadline, f"the bridge recorded {bridge.blocks} of {n_time * 25 + 1} blocks"
             time.sleep(0.05)
         assert bridge.blocks == n_time * 25 + 1
     entities = {c.entity_path for c in rc.RrdReader(path).stream().to_chunks()}
-    for e in ("signals/legs", "signals/casing/linear", "signals/meter/sensors", "signals/meter/phase",
+    for e in ("signals/controller/drive", "signals/legs", "signals/casing/linear", "signals/meter/sensors", "signals/meter/phase",
               "signals/meter/flow", "signals/meter/drive", "signals/meter/casing_accelerometers/linear"):
         assert "/" + e in entities, (e, sorted(entities))
     assert any(e.startswith("/spectra/psd/casing") for e in entities), sorted(entities)

@@ -17,6 +17,7 @@ import pytest
 from click.testing import CliRunner
 
 from bench.lab.executor import run_in_process
+from bench.runs.programs import run_program
 from bench.runs.setup import campaign_runs, lab_setup, make_platform_stage
 from bench.cli.nodes import register
 from bench.config import dumps
@@ -132,14 +133,17 @@ def test_gap_on_an_input_ends_the_run_with_an_error_naming_the_stream(rt_bench):
     run_id = f"gap-{uuid.uuid4().hex[:6]}"
     call(ex.session, ex.bench, "meter", "start_run",
          start_run_payload(run_id, dumps(setup.cfg), spec, setup.duration_s, setup.block_size), timeout_s=HANG_S)
-    stage, _ = make_platform_stage(setup, spec)
+    stage = make_platform_stage(setup, spec)
+    program = run_program(setup, spec, int(round(setup.duration_s * setup.fs_hz)), setup.block_size)
     key = keys.stream(ex.bench, "platform", "casing")
     with open_session(ex.params, ex.bench, connect=[ex.data_endpoint]) as s:  # into the data path
         pub = StreamPublisher(s, key, PLATFORM_CASING.channels, PLATFORM_CASING.units, setup.fs_hz,
                               meta={"run_id": run_id})
         assert pub.wait_matching(HANG_S), f"the meter never subscribed to {key}"
         for k in range(5):
-            block = stage.process(setup.block_size).casing_acceleration
+            out = stage.process(program.drive_ready())
+            program.observe(out.leg_acceleration_measured)
+            block = out.casing_acceleration
             if k == 2:  # not sent: a gap of one block
                 pub.seq += 1
                 pub.next_sample += setup.block_size
