@@ -46,20 +46,46 @@ def orthogonal_multisine(
         One period of every input in every realisation [unit RMS]; repeat it for steady state.
     """
     bins = _check_bins(excited_bins, period_samples)
+    spec = np.zeros((n_realisations, n_in, period_samples // 2 + 1), dtype=complex)
+    spec[:, :, bins] = orthogonal_phases(n_in, bins.size, n_realisations, rng)
+    x = fft.irfft(spec, n=period_samples, axis=-1)
+    return x / np.sqrt(np.mean(x**2, axis=-1, keepdims=True))
+
+
+def orthogonal_phases(n_in: int, n_lines: int, n_realisations: int, rng: np.random.Generator) -> np.ndarray:
+    """Unit-modulus line spectra of orthogonal random-phase realisations (the module docstring's
+    ``exp(j phi_{g,i,k}) T[i, c]``), e.g. to shape a multi-sine target by line amplitudes.
+
+    Parameters
+    ----------
+    n_in : int
+        Number of inputs.
+    n_lines : int
+        Number of excited lines.
+    n_realisations : int
+        Number of phase realisations R.
+    rng : numpy.random.Generator
+        Source of the random phases (drawn as :func:`orthogonal_multisine` draws them).
+
+    Returns
+    -------
+    ndarray, shape (R, n_in, n_lines), complex
+        ``|entry| = 1``; within a group of n_in realisations the (n_in x n_in) matrix of each line is
+        ``sqrt(n_in)`` times a unitary matrix.
+    """
     if not (isinstance(n_in, int) and n_in >= 1):
         raise ValueError(f"n_in must be a positive integer, got {n_in!r}")
     if not (isinstance(n_realisations, int) and n_realisations >= 1):
         raise ValueError(f"n_realisations must be a positive integer, got {n_realisations!r}")
     c = np.arange(n_in)
     t = np.exp(-2j * np.pi * np.outer(c, c) / n_in)  # unitary up to sqrt(n_in)
-    spec = np.zeros((n_realisations, n_in, period_samples // 2 + 1), dtype=complex)
+    out = np.empty((n_realisations, n_in, n_lines), dtype=complex)
     for r in range(n_realisations):
         _, col = divmod(r, n_in)
         if col == 0:
-            phase = np.exp(2j * np.pi * rng.random((n_in, bins.size)))
-        spec[r][:, bins] = phase * t[:, col][:, None]
-    x = fft.irfft(spec, n=period_samples, axis=-1)
-    return x / np.sqrt(np.mean(x**2, axis=-1, keepdims=True))
+            phase = np.exp(2j * np.pi * rng.random((n_in, n_lines)))
+        out[r] = phase * t[:, col][:, None]
+    return out
 
 
 def _check_bins(excited_bins: np.ndarray, period_samples: int) -> np.ndarray:

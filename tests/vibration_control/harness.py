@@ -1,0 +1,78 @@
+"""Closed-loop test harness: the virtual Stewart platform and its DAQ as the controller's plant.
+
+Only the tests use ``stewart``; the controller sees the drive it produced and the leg accelerometers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from stewart.accelerometers import AccelerometerArray, CasingReconstructor
+from stewart.backends import make_platform
+from stewart.geometry import jacobian
+from stewart.params import LegParams, PlatformParams
+from vibration_control import ControlSpec, DirectionSpec
+
+
+def scaled_platform(stiffness: float = 1.0, mass: float = 1.0, seed: int = 4472) -> PlatformParams:
+    """Default platform with leg stiffness (so its suspension frequencies^2) and moving mass scaled."""
+    p = PlatformParams()
+    legs = dataclasses.replace(p.legs, stiffness_n_m=list(np.asarray(p.legs.stiffness_n_m) * stiffness))
+    assert isinstance(legs, LegParams)
+    acc = dataclasses.replace(p.accelerometer, seed=seed)
+    return dataclasses.replace(p, legs=legs, accelerometer=acc, mass_kg=p.mass_kg * mass,
+                               inertia_kg_m2=(np.asarray(p.inertia_kg_m2) * mass).tolist())
+
+
+class Plant:
+    """Coil currents (6, n) [A] -> DAQ leg accelerometer readings (6, n) [m/s^2], with the DAQ's noise.
+
+    ``coil_scale`` multiplies each coil's current from sample ``fault_sample`` on (a failing amplifier).
+    """
+
+    def __init__(self, params: PlatformParams, fs_hz: float, coil_scale=None, fault_sample: int | None = None):
+        self.params = params
+        self._platform = make_platform(params, fs_hz)
+        self._daq = AccelerometerArray(params.accelerometer, fs_hz)
+        self._to_force = params.coil.gain_n_per_a * jacobian(params.legs).T  # F_cmd whose currents are i
+        self._scale = np.ones(6) if coil_scale is None else np.asarray(coil_scale, dtype=float)
+        self._fault = fault_sample
+        self.n = 0
+        self.casing_matrix = CasingReconstructor(params).matrix
+
+    def process(self, current: np.ndarray) -> np.ndarray:
+        i = np.array(current, dtype=float)
+        if self._fault is not None:
+            idx = self.n + np.arange(i.shape[1])
+            i[:, idx >= self._fault] *= self._scale[:, None]
+        self.n += i.shape[1]
+        block = self._platform.process(self._to_force @ i)
+        return self._daq.process(block.leg_acceleration).acceleration
+
+
+def run_closed_loop(ctl, plant: Plant, block: int, record_drive: bool = False):
+    """Run ``ctl`` against ``plant`` with observe blocks of at most ``block`` samples; the drive if asked."""
+    pending = np.zeros((6, 0))
+    drive = []
+    while True:
+        d = ctl.drive_ready()
+        if record_drive and d.shape[1]:
+            drive.append(d)
+        pending = np.concatenate([pending, d], axis=1) if pending.shape[1] else d
+        if pending.shape[1] == 0:
+            break
+        take, pending = pending[:, :block], pending[:, block:]
+        ctl.observe(plant.process(take))
+    return np.concatenate(drive, axis=1) if record_drive else None
+
+
+def test_spec(scale_db: float = 0.0, **direction) -> ControlSpec:
+    """A six-direction spec shaped like a shaker test: rising to a plateau, rolling off at the top."""
+    g = 10.0 ** (scale_db / 10.0)
+    trans = DirectionSpec(frequencies_hz=[1.0, 20.0, 200.0, 550.0], levels=[2e-7 * g, 4e-6 * g, 4e-6 * g, 1e-6 * g],
+                          **direction)
+    rot = DirectionSpec(frequencies_hz=[1.0, 20.0, 200.0, 550.0], levels=[2e-5 * g, 4e-4 * g, 4e-4 * g, 1e-4 * g],
+                        **direction)
+    return ControlSpec(x=trans, y=trans, z=trans, theta_x=rot, theta_y=rot, theta_z=rot)

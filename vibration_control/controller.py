@@ -1,0 +1,483 @@
+"""The closed-loop multi-sine controller: pre-test, level ramp, secant corrections, abort, accuracy.
+
+The controller sees only its own drive (six coil current commands [A]) and the six leg accelerometers
+[m/s^2], from which it forms the casing accelerations at the meter origin with the static matrix R of
+Eq. 30 (``casing = R legs``; the lab's sensor geometry, passed in). It never uses a platform model.
+
+Timeline (all sample indices fixed in advance, so the drive does not depend on how the accelerometer
+samples arrive):
+
+1. pre-test (:mod:`vibration_control.pretest`): H(f) from drive to casing at coarse lines, interpolated
+   to the run's lines;
+2. *updates*: the drive spectrum ``D = H^-1 T`` (per line, 6x6) is switched in at a change point c. The
+   platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
+   its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
+   the secant (Broyden) update ``H <- H + g (Y - H D) D^H / (D^H D)`` makes H reproduce the measured
+   pair, and the next drive ``D = H^-1 T`` takes effect ``lead_s`` after the period's last sample: the
+   fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
+   matters. One update costs settle + N + lead samples;
+3. the level ramp (``ramp_db``, ``updates_per_level`` updates each), then ``control_updates`` updates
+   at the full level;
+4. the program's realisations: at each realisation start the drive switches to ``H^-1 T_r``; in its
+   transient periods updates continue while a whole one still fits, then the drive is frozen for the
+   measured periods (periodic data for the estimator). Every measured period is still monitored.
+
+Abort: after every measured period the per-direction 1/6-octave band levels of Y are compared with the
+target of the current level (abort band ``abort_db``) and the window's RMS with ``rms_limit``; a crossing
+raises :class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for
+the RMS limit). The drive after the last sample of the program is not produced.
+
+Why per-line secant updates rather than re-identifying H: after the pre-test only one drive vector per
+line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H exactly in
+the direction that is driven (what matters for the next drive), and across the orthogonal realisations
+of a broadband run the driven directions span all six, so H converges everywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import fft
+
+from paramdoc import documented, param, table
+from vibration_control.bands import Bands
+from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams
+from vibration_control.program import MultisineProgram
+from vibration_control.spec import DIRECTIONS
+
+
+class ControlAbort(RuntimeError):
+    """The run left an abort limit; the message names the direction and the band."""
+
+
+@documented
+@dataclass(frozen=True)
+class ControllerParams:
+    """Settings of the closed-loop multi-sine controller (the same for every platform and run)."""
+
+    pretest: PretestParams = table(PretestParams, "The low-level pre-test.")
+    lead_s: float = param(
+        0.25, "s", "Lead of the drive stream over the accelerometer stream: a new drive takes effect this long "
+        "after the last sample it depends on (covers the transport and the platform's block size).",
+    )
+    settle_s: float = param(
+        1.0, "s", "Wait after a drive change before a period is measured, and the quiet gap after the pre-test "
+        "(the shaker's transient: a 20 Hz mode with 3 % damping decays by e^-1 in 0.27 s, so 1 s leaves 2.5 %).",
+    )
+    ramp_db: tuple = param(
+        [-12.0, -6.0], "dB", "Levels of the ramp below the full level, in order (then the full level).",
+    )
+    updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
+    control_updates: int = param(2, "-", "Corrections at the full level before the program's realisations start.")
+    secant_gain: float = param(
+        1.0, "-", "Gain g of the secant update, in (0, 1]: 1 takes each measurement fully, smaller averages noise.",
+    )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.pretest, PretestParams):
+            raise ValueError(f"pretest must be a PretestParams, got {type(self.pretest).__name__}")
+        for name in ("lead_s", "settle_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
+        try:
+            ramp = tuple(float(v) for v in self.ramp_db)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"ramp_db must be a list of numbers, got {self.ramp_db!r}") from exc
+        if any(not np.isfinite(v) or v >= 0 for v in ramp):
+            raise ValueError(f"ramp_db levels must be finite and below 0 dB, got {list(ramp)}")
+        object.__setattr__(self, "ramp_db", ramp)
+        for name, low in (("updates_per_level", 1), ("control_updates", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        g = self.secant_gain
+        if isinstance(g, bool) or not isinstance(g, int | float) or not 0 < g <= 1:
+            raise ValueError(f"secant_gain must be in (0, 1], got {g!r}")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Where a run's segments begin [samples from the run's first drive sample].
+
+    ``pretest`` .. ``ramp``: pre-test; ``ramp`` .. ``control``: level ramp; ``control`` .. ``measurement``:
+    corrections at full level; ``measurement`` .. ``end``: the program's realisations, each
+    ``transient_periods`` + ``measured_periods`` periods of ``period_samples`` (Table 2: measured periods
+    only, starting after the settling time).
+    """
+
+    pretest: int
+    ramp: int
+    control: int
+    measurement: int
+    end: int
+    period_samples: int
+    n_realisations: int
+    transient_periods: int
+    measured_periods: int
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class ControlAccuracy:
+    """Control accuracy measured over the program's measured periods (from the signals only).
+
+    Attributes
+    ----------
+    directions : tuple of str
+        Direction names.
+    rms_error_db : ndarray, shape (6,)
+        RMS over the lines in the control band of ``10 log10(measured / target)`` line power [dB].
+    worst_band_db : ndarray, shape (6,)
+        The 1/6-octave band error of largest magnitude, with its sign [dB].
+    worst_band : tuple of str
+        Its band edges, e.g. ``"25.2-28.3 Hz"``.
+    tolerance_db : ndarray, shape (6,)
+        The spec's tolerance per direction [dB].
+    iterations : int
+        Secant updates made in the run.
+    pretest_s : float
+        Length of the pre-test [s].
+    measured_periods : int
+        Periods averaged for this report.
+    control_band_hz : tuple of float
+    """
+
+    directions: tuple[str, ...]
+    rms_error_db: np.ndarray
+    worst_band_db: np.ndarray
+    worst_band: tuple[str, ...]
+    tolerance_db: np.ndarray
+    iterations: int
+    pretest_s: float
+    measured_periods: int
+    control_band_hz: tuple[float, float]
+
+    @property
+    def within_tolerance(self) -> bool:
+        """Every direction's bands within its tolerance band."""
+        return bool(np.all(np.abs(self.worst_band_db) <= self.tolerance_db))
+
+    def as_dict(self) -> dict:
+        return {
+            "directions": {d: {"rms_error_db": float(self.rms_error_db[i]),
+                               "worst_band_db": float(self.worst_band_db[i]),
+                               "worst_band": self.worst_band[i],
+                               "tolerance_db": float(self.tolerance_db[i])}
+                           for i, d in enumerate(self.directions)},
+            "iterations": self.iterations,
+            "pretest_s": self.pretest_s,
+            "measured_periods": self.measured_periods,
+            "control_band_hz": list(self.control_band_hz),
+            "within_tolerance": self.within_tolerance,
+        }
+
+
+@dataclass(frozen=True)
+class _Change:
+    """The drive spectrum of realisation r at level_db takes effect at ``start``."""
+
+    start: int
+    realisation: int
+    level_db: float
+
+
+@dataclass(frozen=True)
+class _Window:
+    """A measured period ``[start, start + N)`` under change ``change``; ``update``: a secant update follows;
+    ``report``: counted in the accuracy."""
+
+    start: int
+    change: int
+    update: bool
+    report: bool
+
+
+class Controller:
+    """Closed-loop MIMO multi-sine controller (see the module docstring).
+
+    Parameters
+    ----------
+    program : MultisineProgram
+        What to reach (:func:`vibration_control.table2_program`, :func:`vibration_control.broadband_program`).
+    params : ControllerParams
+    fs_hz : float
+        Sample rate of drive and accelerometers [Hz]; must be the program grid's.
+    casing_from_legs : ndarray, shape (6, 6)
+        Static matrix R: casing accelerations at the meter origin from the six leg accelerometers (Eq. 30).
+    """
+
+    def __init__(self, program: MultisineProgram, params: ControllerParams, fs_hz: float,
+                 casing_from_legs: np.ndarray) -> None:
+        if not isinstance(program, MultisineProgram):
+            raise ValueError(f"program must be a MultisineProgram, got {type(program).__name__}")
+        if not np.isclose(fs_hz, program.grid.fs_hz, rtol=1e-12, atol=0):
+            raise ValueError(f"fs_hz ({fs_hz}) differs from the program grid's ({program.grid.fs_hz})")
+        r = np.asarray(casing_from_legs, dtype=float)
+        if r.shape != (N_CHANNELS, N_CHANNELS) or not np.all(np.isfinite(r)):
+            raise ValueError(f"casing_from_legs must be a finite 6x6 matrix, got shape {r.shape}")
+        self.program, self.params, self.fs_hz, self._r = program, params, float(fs_hz), r
+        grid = program.grid
+        self._n = grid.period_samples
+        self._bins = grid.bins
+        self._lead = int(round(params.lead_s * fs_hz))
+        self._settle = int(round(params.settle_s * fs_hz))
+        self._pre = Pretest(params.pretest, fs_hz, float(grid.f_hz[0]), float(grid.f_hz[-1]))
+        spec = program.spec
+        self._bands = Bands.on_lines(grid.f_hz, grid.f_hz[0], grid.f_hz[-1])
+        self._acc_bands = Bands.on_lines(grid.f_hz, *spec.control_band_hz)
+        self._in_band = (grid.f_hz >= spec.control_band_hz[0]) & (grid.f_hz <= spec.control_band_hz[1])
+        self._abort_db = np.array([d.abort_db for d in spec.directions])
+        self._rms_limit = np.array([d.rms_limit if d.rms_limit > 0 else np.inf for d in spec.directions])
+        self._build_timeline()
+        # run state: only the current period's buffer, the per-line H and drive, and two waveforms
+        self._observed = 0
+        self._released = 0
+        self._H: np.ndarray | None = None  # (n_lines, 6, 6)
+        self._drives: dict[int, np.ndarray] = {}  # change index -> drive line spectrum (n_lines, 6)
+        self._waves: dict[int, np.ndarray] = {}  # change index -> one period of drive (6, N)
+        self._win_i = 0
+        self._buf = np.empty((N_CHANNELS, self._n))
+        self._pre_sq = np.zeros(N_CHANNELS)
+        self._pre_period = 0
+        self._acc_meas = np.zeros((N_CHANNELS, grid.bins.size))
+        self._acc_target = np.zeros((N_CHANNELS, grid.bins.size))
+        self._acc_periods = 0
+        self.iterations = 0
+        self.pretest_result = None
+
+    # ------------------------------------------------------------------ timeline
+    def _build_timeline(self) -> None:
+        """Change points and measured windows of the whole run, fixed before it starts."""
+        p, n, lead, settle = self.params, self._n, self._lead, self._settle
+        prog = self.program
+        changes: list[_Change] = []
+        windows: list[_Window] = []
+        # a quiet gap after the pre-test: its resonant response rings down before the run's first drive
+        t = self._pre.n_samples + max(lead, settle)
+        ramp_start = t
+        levels = [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]
+        control_start = None
+        for db, count in levels:
+            if db == 0.0:
+                control_start = t
+            for _ in range(count):
+                changes.append(_Change(t, 0, db))
+                windows.append(_Window(t + settle, len(changes) - 1, True, False))
+                t += settle + n + lead
+        measurement = t
+        tr = prog.transient_periods * n
+        if prog.transient_periods and tr < settle:
+            raise ValueError(f"transient_periods * period ({tr} samples) is shorter than settle_s "
+                             f"({settle} samples): the measured periods would not be settled")
+        for r in range(prog.n_realisations):
+            s_r = t
+            changes.append(_Change(s_r, r, 0.0))
+            c = s_r
+            while tr and c + settle + n + lead + settle <= s_r + tr:
+                windows.append(_Window(c + settle, len(changes) - 1, True, False))
+                c += settle + n + lead
+                changes.append(_Change(c, r, 0.0))
+            first = s_r + (tr if prog.transient_periods else settle)
+            if r == 0 and not prog.transient_periods:
+                measurement = first
+            for q in range(prog.measured_periods):
+                windows.append(_Window(first + q * n, len(changes) - 1, False, True))
+            t = first + prog.measured_periods * n
+        self.n_total = t
+        self._changes, self._windows = changes, windows
+        self._bounds = np.array([c.start for c in changes] + [t])
+        self.schedule = Schedule(
+            pretest=0, ramp=ramp_start, control=control_start, measurement=measurement, end=t,
+            period_samples=n, n_realisations=prog.n_realisations,
+            transient_periods=prog.transient_periods, measured_periods=prog.measured_periods,
+        )
+        # the drive of change k is computed once every sample up to its start - lead has been observed
+        self._due = [max(c.start - lead, self._pre.n_samples) for c in changes]
+        self._next_change = 0
+
+    # ------------------------------------------------------------------ drive
+    def drive_ready(self) -> np.ndarray:
+        """Every drive sample computable now (6, m) [A], in order; m may be 0.
+
+        Concatenated over all calls this is the drive signal, the same whatever the block sizes given
+        to :meth:`observe`.
+        """
+        stop = min(self.n_total, self._observed + self._lead)
+        start = self._released
+        if stop <= start:
+            return np.zeros((N_CHANNELS, 0))
+        out = np.empty((N_CHANNELS, stop - start))
+        first = self._changes[0].start
+        n_pre = self._pre.n_samples
+        if start < n_pre:
+            m = min(stop, n_pre) - start
+            out[:, :m] = self._pre.drive(start, m)
+        if stop > n_pre and start < first:
+            out[:, max(start, n_pre) - start:min(stop, first) - start] = 0.0
+        s = max(start, first)
+        while s < stop:
+            k = int(np.searchsorted(self._bounds, s, side="right")) - 1
+            e = min(stop, int(self._bounds[k + 1]))
+            wave = self._waves[k]
+            idx = np.arange(s, e) % self._n
+            out[:, s - start:e - start] = wave[:, idx]
+            s = e
+        self._released = stop
+        for k in [k for k in self._waves if self._bounds[k + 1] <= stop]:
+            del self._waves[k]
+            self._drives.pop(k, None)
+        return out
+
+    def _compute_change(self, k: int) -> None:
+        """Drive spectrum and one period of waveform for change k from the current H."""
+        c = self._changes[k]
+        target = self.program.targets[c.realisation] * 10.0 ** (c.level_db / 20.0)  # (6, n_lines)
+        try:
+            d = np.linalg.solve(self._H, target.T[:, :, None])[:, :, 0]  # (n_lines, 6)
+        except np.linalg.LinAlgError as exc:
+            raise ControlAbort("controller: abort: the drive-to-casing FRF became singular") from exc
+        spec = np.zeros((N_CHANNELS, self._n // 2 + 1), dtype=complex)
+        spec[:, self._bins] = d.T * (self._n / 2.0)  # peak amplitude c = 2 X, X = rfft / N
+        self._drives[k] = d
+        self._waves[k] = fft.irfft(spec, n=self._n, axis=-1)
+
+    # ------------------------------------------------------------------ measurement
+    def observe(self, legs: np.ndarray) -> None:
+        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`."""
+        x = np.asarray(legs, dtype=float)
+        if x.ndim != 2 or x.shape[0] != N_CHANNELS:
+            raise ValueError(f"legs must have shape (6, n), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("legs contain NaN or inf")
+        if x.shape[1] > self._released - self._observed:
+            raise ValueError(f"observe got {x.shape[1]} samples but only {self._released - self._observed} "
+                             f"drive samples were released and not yet observed")
+        casing = self._r @ x
+        i = 0
+        while i < casing.shape[1]:
+            pos = self._observed
+            step = min(casing.shape[1] - i, self._next_event() - pos)
+            self._feed(pos, casing[:, i:i + step])
+            i += step
+            self._observed = pos + step
+            self._handle_events()
+
+    def _next_event(self) -> int:
+        ev = [self.n_total]
+        if self._pre_period < self._pre_periods_total:
+            ev.append((self._pre_period + 1) * self._pre.period_samples)
+        if self._win_i < len(self._windows):
+            w = self._windows[self._win_i]
+            ev.append(w.start + self._n if self._observed >= w.start else w.start)
+        if self._next_change < len(self._changes):
+            ev.append(self._due[self._next_change])
+        return max(min(ev), self._observed + 1)
+
+    @property
+    def _pre_periods_total(self) -> int:
+        return self._pre.n_samples // self._pre.period_samples
+
+    def _feed(self, pos: int, casing: np.ndarray) -> None:
+        n = casing.shape[1]
+        if pos < self._pre.n_samples:
+            self._pre.process(pos, casing)
+            m = min(n, self._pre.n_samples - pos)
+            self._pre_sq += np.sum(casing[:, :m] ** 2, axis=1)
+        if self._win_i < len(self._windows):
+            w = self._windows[self._win_i]
+            a, b = max(pos, w.start), min(pos + n, w.start + self._n)
+            if a < b:
+                self._buf[:, a - w.start:b - w.start] = casing[:, a - pos:b - pos]
+
+    def _handle_events(self) -> None:
+        pos = self._observed
+        n_pre = self._pre.period_samples
+        while self._pre_period < self._pre_periods_total and pos >= (self._pre_period + 1) * n_pre:
+            rms = np.sqrt(self._pre_sq / n_pre)
+            self._pre_sq[:] = 0.0
+            self._pre_period += 1
+            self._check_rms(rms, "the pre-test")
+            if self._pre_period == self._pre_periods_total:
+                self.pretest_result = self._pre.result()
+                self._H = self.pretest_result.at(self.program.grid.f_hz)
+        while self._win_i < len(self._windows) and pos >= self._windows[self._win_i].start + self._n:
+            self._end_window(self._windows[self._win_i])
+            self._win_i += 1
+        while self._next_change < len(self._changes) and pos >= self._due[self._next_change]:
+            self._compute_change(self._next_change)
+            self._next_change += 1
+
+    def _end_window(self, w: _Window) -> None:
+        """Measure the period just completed, check the abort limits, update H, accumulate the accuracy."""
+        n = self._n
+        y = fft.rfft(self._buf, axis=-1)[:, self._bins] * (2.0 / n)
+        y *= np.exp(-2j * np.pi * self._bins * (w.start % n) / n)  # phase referred to sample 0 (mod N)
+        c = self._changes[w.change]
+        power = np.abs(y) ** 2
+        target_power = self.program.target_power * 10.0 ** (c.level_db / 10.0)
+        self._check_rms(np.sqrt(np.mean(self._buf**2, axis=1)), f"at {c.level_db:+.0f} dB")
+        err = self._bands.error_db(power, target_power)  # (6, n_bands)
+        bad = np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None]
+        if bad.any():
+            i, b = np.argwhere(bad)[0]
+            raise ControlAbort(
+                f"controller: abort: {DIRECTIONS[i]}, 1/6-octave band {self._bands.label(b)} at "
+                f"{err[i, b]:+.1f} dB, beyond the +-{self._abort_db[i]:.1f} dB abort limit "
+                f"(level {c.level_db:+.0f} dB, sample {w.start + n})")
+        if w.report:
+            self._acc_meas += power
+            self._acc_target += target_power
+            self._acc_periods += 1
+        if w.update:
+            self._secant_update(self._drives[w.change], y.T)
+
+    def _secant_update(self, d: np.ndarray, y: np.ndarray) -> None:
+        """Per line ``H <- H + g (Y - H D) D^H / (D^H D)`` for drive d and response y (n_lines, 6)."""
+        resid = y - np.einsum("koi,ki->ko", self._H, d)
+        dd = np.sum(np.abs(d) ** 2, axis=1)
+        ok = dd > 0
+        step = np.zeros_like(self._H)
+        step[ok] = resid[ok, :, None] * np.conj(d[ok])[:, None, :] / dd[ok, None, None]
+        self._H = self._H + self.params.secant_gain * step
+        self.iterations += 1
+
+    def _check_rms(self, rms: np.ndarray, when: str) -> None:
+        over = rms > self._rms_limit
+        if over.any():
+            i = int(np.argmax(over))
+            raise ControlAbort(f"controller: abort: {DIRECTIONS[i]}, RMS {rms[i]:.4g} beyond the "
+                               f"{self._rms_limit[i]:.4g} RMS limit ({when})")
+
+    # ------------------------------------------------------------------ report
+    def accuracy(self) -> ControlAccuracy | None:
+        """The control accuracy over the measured periods seen so far (None before the first)."""
+        if self._acc_periods == 0:
+            return None
+        sel = self._in_band & np.all(self._acc_target > 0, axis=0)
+        with np.errstate(divide="ignore"):
+            line_db = 10.0 * np.log10(self._acc_meas[:, sel] / self._acc_target[:, sel])
+        rms = np.sqrt(np.mean(line_db**2, axis=1))
+        band = self._acc_bands.error_db(self._acc_meas, self._acc_target)
+        worst = np.nanargmax(np.abs(band), axis=1)
+        spec = self.program.spec
+        return ControlAccuracy(
+            directions=DIRECTIONS,
+            rms_error_db=rms,
+            worst_band_db=band[np.arange(N_CHANNELS), worst],
+            worst_band=tuple(self._acc_bands.label(b) for b in worst),
+            tolerance_db=np.array([d.tolerance_db for d in spec.directions]),
+            iterations=self.iterations,
+            pretest_s=self._pre.n_samples / self.fs_hz,
+            measured_periods=self._acc_periods,
+            control_band_hz=spec.control_band_hz,
+        )
+
+    def accuracy_dict(self) -> Mapping | None:
+        """:meth:`accuracy` as plain data (for a node's status or a report)."""
+        acc = self.accuracy()
+        return None if acc is None else acc.as_dict()

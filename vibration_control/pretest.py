@@ -1,0 +1,149 @@
+"""The low-level pre-test: the 6x6 drive-to-casing FRF matrix from a periodic orthogonal multi-sine.
+
+The controller drives its six outputs (coil current commands) with six orthogonal random-phase
+realisations of a flat multi-sine (:func:`estimator.multisine.orthogonal_multisine`), each
+``transient_periods`` periods (discarded) plus ``periods`` periods (averaged), and estimates the
+leakage-free FRF ``H(f_k)`` from drive to the casing accelerations reconstructed from the leg
+accelerometers (Eq. 30), with its noise level from the period scatter
+(:class:`estimator.periodic_frf.PeriodicFrfEstimator`). The pre-test grid is coarser than a fine run grid
+(a shaker's response is smooth: its suspension modes are a few hertz wide); :meth:`PretestResult.at`
+interpolates it to any run's lines with a complex cubic spline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from estimator.multisine import orthogonal_multisine
+from estimator.periodic_frf import PeriodicFrfEstimator, PeriodicFrfParams
+from paramdoc import documented, param
+
+N_CHANNELS = 6
+
+
+@documented
+@dataclass(frozen=True)
+class PretestParams:
+    """The low-level pre-test (drive space, flat spectrum, six orthogonal realisations)."""
+
+    line_spacing_hz: float = param(
+        0.5, "Hz", "Line spacing of the pre-test multi-sine (period 1 / spacing); fs / spacing must be whole. "
+        "0.5 Hz puts about three lines in the half-power band of a shaker mode at 20 Hz with 3 % damping.",
+    )
+    drive_rms: float = param(
+        0.05, "A", "RMS of each drive channel during the pre-test (flat multi-sine): the pre-test level.",
+    )
+    transient_periods: int = param(1, "-", "Periods discarded after each realisation change.")
+    periods: int = param(2, "-", "Periods averaged per realisation (>= 2: the noise level needs their scatter).")
+    margin_lines: int = param(
+        2, "-", "Pre-test lines beyond each end of the run's band, so the interpolation never extrapolates far.",
+    )
+    seed: int = param(9, "-", "Seed of the pre-test's random phases.")
+
+    def __post_init__(self) -> None:
+        for name in ("line_spacing_hz", "drive_rms"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
+                raise ValueError(f"pretest.{name} must be a positive number, got {v!r}")
+        for name, low in (("transient_periods", 0), ("periods", 2), ("margin_lines", 0), ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"pretest.{name} must be an integer >= {low}, got {v!r}")
+
+    @property
+    def frf_params(self) -> PeriodicFrfParams:
+        return PeriodicFrfParams(N_CHANNELS, self.transient_periods, self.periods)
+
+
+@dataclass(frozen=True, eq=False)
+class PretestResult:
+    """The measured drive-to-casing FRF at the pre-test lines.
+
+    Attributes
+    ----------
+    f_hz : ndarray, shape (n_lines,)
+        Pre-test lines [Hz].
+    H : ndarray, shape (n_lines, 6, 6), complex
+        ``H[k, o, i]``: casing direction o per drive channel i [(m/s^2)/A, (rad/s^2)/A].
+    sigma_noise : ndarray, shape (n_lines, 6, 6)
+        Standard deviation of H from the period scatter, the same units.
+    duration_s : float
+        Length of the pre-test [s].
+    """
+
+    f_hz: np.ndarray
+    H: np.ndarray
+    sigma_noise: np.ndarray
+    duration_s: float
+
+    @property
+    def relative_noise(self) -> np.ndarray:
+        """Noise of H relative to its size per line, ``||sigma||_F / ||H||_F`` (n_lines,) [-]."""
+        return np.linalg.norm(self.sigma_noise, axis=(1, 2)) / np.linalg.norm(self.H, axis=(1, 2))
+
+    def at(self, f_hz: np.ndarray) -> np.ndarray:
+        """H interpolated to ``f_hz`` (n, 6, 6) by a complex cubic spline, held constant beyond the ends."""
+        f = np.clip(np.asarray(f_hz, dtype=float), self.f_hz[0], self.f_hz[-1])
+        return CubicSpline(self.f_hz, self.H, axis=0)(f)
+
+
+class Pretest:
+    """Drive and analysis of the pre-test for a run whose lines span [f_low, f_high].
+
+    Parameters
+    ----------
+    params : PretestParams
+    fs_hz : float
+        Sample rate [Hz].
+    f_low_hz, f_high_hz : float
+        The run's lowest and highest line [Hz]; the pre-test grid covers them with ``margin_lines``.
+    """
+
+    def __init__(self, params: PretestParams, fs_hz: float, f_low_hz: float, f_high_hz: float) -> None:
+        n_float = fs_hz / params.line_spacing_hz
+        n = int(round(n_float))
+        if abs(n - n_float) > 1e-9 * n_float:
+            raise ValueError(f"fs_hz / pretest.line_spacing_hz = {n_float} must be a whole number of samples")
+        df = fs_hz / n
+        k_lo = max(1, int(np.floor(f_low_hz / df + 1e-9)) - params.margin_lines)
+        k_hi = min((n - 1) // 2, int(np.ceil(f_high_hz / df - 1e-9)) + params.margin_lines)
+        if k_hi - k_lo < 3:
+            raise ValueError(f"the pre-test grid ({df} Hz) has fewer than 4 lines in {f_low_hz}..{f_high_hz} Hz")
+        self.params = params
+        self.fs_hz = float(fs_hz)
+        self.period_samples = n
+        self.bins = np.arange(k_lo, k_hi + 1)
+        waves = orthogonal_multisine(N_CHANNELS, n, self.bins, N_CHANNELS, np.random.default_rng(params.seed))
+        self._waves = waves * params.drive_rms  # (6 realisations, 6 channels, N)
+        self._block = params.transient_periods + params.periods
+        self.n_samples = N_CHANNELS * self._block * n
+        self._estimator = PeriodicFrfEstimator(params.frf_params, self.fs_hz, n, self.bins, N_CHANNELS,
+                                               N_CHANNELS)
+
+    def drive(self, start: int, n: int) -> np.ndarray:
+        """Drive samples ``start .. start + n - 1`` (6, n) [A] inside the pre-test."""
+        idx = np.arange(start, start + n)
+        r = idx // (self._block * self.period_samples)
+        return self._waves[r, :, idx % self.period_samples].T
+
+    def process(self, start: int, casing: np.ndarray) -> None:
+        """Casing accelerations (6, n) of samples ``start ..`` (only those inside the pre-test are used)."""
+        n = min(casing.shape[1], self.n_samples - start)
+        if n > 0:
+            self._estimator.process(self.drive(start, n), casing[:, :n])
+
+    @property
+    def complete(self) -> bool:
+        return self._estimator.complete
+
+    def result(self) -> PretestResult:
+        frf = self._estimator.result()
+        return PretestResult(
+            f_hz=frf.f_hz,
+            H=np.transpose(frf.H, (2, 0, 1)),
+            sigma_noise=np.transpose(frf.sigma_noise, (2, 0, 1)),
+            duration_s=self.n_samples / self.fs_hz,
+        )
