@@ -54,6 +54,7 @@ from meter.paper_model import PaperModelParams
 from paramdoc import documented, param, table
 from stewart.excitation import ExcitationParams
 from stewart.params import PlatformParams
+from vibration_control import ControllerParams
 
 from bench.errors import BadInput
 
@@ -144,6 +145,7 @@ class BenchConfig:
     """The whole configuration tree, one field per top-level section."""
 
     analysis: AnalysisParams = table(AnalysisParams)
+    controller: ControllerParams = table(ControllerParams)
     estimator: EstimatorParams = table(EstimatorParams)
     experiments: ExperimentsParams = table(ExperimentsParams)
     fem: FemParams = table(FemParams)
@@ -158,6 +160,7 @@ class BenchConfig:
 #: The generated files of ``bench/defaults``: file name -> the top-level sections it holds.
 DEFAULT_FILES: dict[str, tuple[str, ...]] = {
     "analysis.toml": ("analysis",),
+    "controller.toml": ("controller",),
     "estimator.toml": ("estimator",),
     "experiments.toml": ("experiments",),
     "fem.toml": ("fem",),

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 from paramdoc import documented, param, table
 from stewart.params import CARTESIAN_AXES
+from vibration_control import ControlSpec, DirectionSpec
+
+BROADBAND_PROGRAMS = ("controlled", "open_loop")
 
 TABLE2_EXCITATIONS = ("random", "multisine")
 
@@ -33,6 +36,47 @@ def _levels(name: str, values, n: int | None = None) -> tuple[float, ...]:
 def _bool(name: str, value) -> None:
     if not isinstance(value, bool):
         raise ValueError(f"{name} must be true or false, got {value!r}")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandTranslation(DirectionSpec):
+    """Target of a translation of the broadband run: flat over the excited lines, about the level the
+    force-space multi-sine of ``force_rms`` gave at the casing (0.5 m/s^2 RMS over 25-640 Hz)."""
+
+    frequencies_hz: tuple = param([25.0, 640.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([4.0e-4, 4.0e-4], "(m/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(2.0, "m/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandRotation(DirectionSpec):
+    """Target of a rotation of the broadband run (2.5 rad/s^2 RMS over 25-640 Hz)."""
+
+    frequencies_hz: tuple = param([25.0, 640.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([1.0e-2, 1.0e-2], "(rad/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(10.0, "rad/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandControlSpec(ControlSpec):
+    """The broadband run's test specification: casing accelerations at the meter origin per direction."""
+
+    x: DirectionSpec = table(BroadbandTranslation, "a_x [m/s^2].")
+    y: DirectionSpec = table(BroadbandTranslation, "a_y [m/s^2].")
+    z: DirectionSpec = table(BroadbandTranslation, "a_z [m/s^2].")
+    theta_x: DirectionSpec = table(BroadbandRotation, "alpha_Rx [rad/s^2].")
+    theta_y: DirectionSpec = table(BroadbandRotation, "alpha_Ry [rad/s^2].")
+    theta_z: DirectionSpec = table(BroadbandRotation, "alpha_Rz [rad/s^2].")
+    control_band_hz: tuple = param(
+        [25.0, 500.0], "Hz", "Band of the reported control error: issue 9's 5-500 Hz within the excited lines.",
+    )
 
 
 @documented
@@ -100,8 +144,23 @@ class BroadbandParams:
     )
     seed: int = param(1, "-", "Seed of the realisations' random phases.")
     drive_on: bool = param(False, "", "Whether the meter's drive runs.")
+    program: str = param(
+        "controlled", "",
+        '"controlled": the closed-loop controller ([controller]) reaches the casing targets of `control` '
+        "(orthogonal multi-sine in casing space, after a pre-test and a level ramp; the run is then longer "
+        'than length_s by the controller\'s pre-test, ramp and corrections); "open_loop": the force-space '
+        "multi-sine of `force_rms` through the controller's static output transformation.",
+    )
+    control: ControlSpec = table(
+        BroadbandControlSpec, "The test specification of the controlled run: casing PSD per direction, "
+        "tolerance and abort bands, RMS limits (the targets are casing accelerations at the meter origin).",
+    )
 
     def __post_init__(self) -> None:
+        if self.program not in BROADBAND_PROGRAMS:
+            raise ValueError(f"program must be one of {BROADBAND_PROGRAMS}, got {self.program!r}")
+        if not isinstance(self.control, ControlSpec):
+            raise ValueError(f"control must be a ControlSpec, got {type(self.control).__name__}")
         object.__setattr__(self, "force_rms", _levels("force_rms", self.force_rms, 6))
         for name in ("period_s", "f_min_hz", "f_max_hz"):
             _levels(name, [getattr(self, name)])

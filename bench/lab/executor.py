@@ -38,7 +38,8 @@ from bench.nodes.memory_bus import MemoryHub
 from bench.nodes.meter_node import MeterNode
 from bench.nodes.platform_node import PlatformNode
 from bench.nodes.frf_codec import decode_frf
-from bench.runs.setup import Excitation, LabSetup, RunResult, RunSpec, StageTimes, run_setup
+from bench.runs.programs import run_plan
+from bench.runs.setup import Excitation, LabSetup, RunResult, RunSpec, StageTimes
 from bench.transport.params import TransportParams
 from bench.transport.protocol import CommandError, RunState
 
@@ -92,7 +93,7 @@ class BenchClient(Protocol):
 def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: Progress | None = None,
                 *, start_timeout_s: float = 30.0) -> RunResult:
     """Run ``spec`` on the bench behind ``client`` (module docstring); RunIncomplete if it fails."""
-    setup = run_setup(setup, spec)  # the broadband run has its schedule's length
+    setup, spec = run_plan(setup, spec)  # the broadband run has its schedule's (or controller's) length
     n_total = int(round(setup.duration_s * setup.fs_hz))
     run_id = f"{spec.name}-{uuid.uuid4().hex[:8]}"
     payload = setup_payload(run_id, setup, spec)

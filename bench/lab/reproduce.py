@@ -33,7 +33,8 @@ from bench.report.model_figures import write_model_figures
 from bench.report.modal_figures import stabilisation_diagram
 from bench.report.tables import broadband_identification, campaign_tables
 from bench.report.uff import write_frf_uff
-from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup, run_setup
+from bench.runs.programs import run_plan
+from bench.runs.setup import LabSetup, RunKind, RunResult, campaign_runs, lab_setup
 from meter.modal import CASING_AXES
 
 
@@ -60,7 +61,7 @@ def run_campaign(setup: LabSetup, executor: Callable[..., RunResult], progress: 
     """
     t0 = time.perf_counter()
     runs = campaign_runs(setup)
-    total = sum(int(round(run_setup(setup, r).duration_s * setup.fs_hz)) for r in runs)
+    total = sum(int(round(run_plan(setup, r)[0].duration_s * setup.fs_hz)) for r in runs)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -12,7 +12,7 @@ The shaker controller of the bench, a node of its own between ``platform/acceler
 3. once every accelerometer sample of the run is observed, reports ``done`` with the program's
    ``accuracy`` and ``schedule`` in its run status.
 
-A :class:`~bench.runs.programs.ControlAbort` from the program ends the run with the error
+A :class:`vibration_control.ControlAbort` from the program ends the run with the error
 ``controller: abort: <its message>`` (the executor stops the run on it; no table is written).
 The node uses only its drive and the six accelerometers: it never sees the platform model.
 """
@@ -29,9 +29,10 @@ import numpy as np
 from bench.nodes.common import Bus, RunRecord, RunRequest
 from bench.nodes.graph import GRAPH, StreamRates
 from bench.nodes.loop_node import LoopNode
-from bench.runs.programs import ControlAbort, Program, run_program
+from bench.runs.programs import Program, run_program
 from bench.transport.codec import Block
 from bench.transport.params import TransportParams
+from vibration_control import ControlAbort
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +87,8 @@ class ControllerNode(LoopNode):
             ctx.program.observe(block.data)
         except ControlAbort as exc:
             run.stage_s += time.perf_counter() - t0
-            self.fail(run, f"{ABORT_PREFIX}{exc}")
+            msg = str(exc)
+            self.fail(run, msg if msg.startswith(ABORT_PREFIX) else f"{ABORT_PREFIX}{msg}")
             return
         run.stage_s += time.perf_counter() - t0
         run.samples = block.end_sample

@@ -70,7 +70,11 @@ class EstimatorRun:
         if req.spec.excitation is Excitation.PERIODIC:
             # The test plan (period, lines, realisation boundaries) from the run's own config.
             periodic = periodic_frf_estimator(setup.experiments.broadband, setup.fs_hz)
-        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples, periodic)
+        # A controlled run is analysed over its measurement segment only (the controller's schedule, in
+        # the spec: a test plan); the periodic FRF's realisations start there.
+        start = req.spec.analysis_start
+        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, max(setup.discard_samples, start),
+                                    periodic, periodic_start=start)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation

@@ -6,8 +6,11 @@ gives every drive sample computable now, ``(6, m)`` coil current commands [A] (`
 ``n_total`` is the run's length [samples]; ``schedule`` says where its segments begin [samples];
 ``accuracy()`` reports what the controller reached (None for an open-loop program).
 
-The runs that are not controlled play an :class:`OpenLoopProgram`: a force generator (the single-direction
-random forces of Fig. 8, the broadband run's periodic multi-sine) through the controller's static output
+The broadband run (``[experiments.broadband] program = "controlled"``) plays a :class:`ClosedLoopProgram`:
+the closed-loop controller (:class:`vibration_control.Controller`, ``[controller]``) reaching the casing
+targets of its test specification from the leg accelerometers alone. The runs that are not controlled
+play an :class:`OpenLoopProgram`: a force generator (the single-direction random forces of Fig. 8, the
+Table 2 disturbances, the broadband run's force-space multi-sine when ``program = "open_loop"``) through the controller's static output
 transformation, Cartesian force/moment -> coil currents ``i = R^T F / gain`` from the actuator geometry
 and the coils' motor constant (:func:`stewart.linear.force_to_current`). That is a configured
 transformation, as a real controller's output stage is given one, not a dynamic model of the platform.
@@ -16,17 +19,16 @@ transformation, as a real controller's output stage is given one, not a dynamic 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
 
-from bench.runs.setup import LabSetup, RunSpec, force_source
+from bench.runs.broadband import broadband_plan
+from bench.runs.setup import Excitation, LabSetup, RunSpec, force_source, run_setup
+from stewart.accelerometers import CasingReconstructor
 from stewart.linear import force_to_current
-
-
-class ControlAbort(RuntimeError):
-    """A controlled run crossed an abort limit; the message names the direction and the band."""
+from vibration_control import Controller, LineGrid, broadband_program
 
 
 @dataclass(frozen=True)
@@ -110,7 +112,63 @@ class OpenLoopProgram:
 
 def run_program(setup: LabSetup, spec: RunSpec, n_total: int, lead: int) -> OpenLoopProgram:
     """The program of run ``spec`` of ``n_total`` samples, streaming ``lead`` samples ahead."""
+    if controlled(setup, spec):
+        ctl = broadband_controller(setup, spec)
+        if ctl.n_total != n_total:
+            raise ValueError(f"the run has {n_total} samples but the controller's schedule {ctl.n_total}")
+        return ClosedLoopProgram(ctl)
     forces, crest = force_source(setup, spec)
     return OpenLoopProgram(forces, force_to_current(setup.platform), n_total, lead,
                            None if crest is None else np.asarray(crest))
+
+
+def controlled(setup: LabSetup, spec: RunSpec) -> bool:
+    """Whether run ``spec`` is played by the closed-loop controller."""
+    return spec.excitation is Excitation.PERIODIC and setup.experiments.broadband.program == "controlled"
+
+
+def broadband_controller(setup: LabSetup, spec: RunSpec) -> Controller:
+    """The closed-loop controller of the broadband run: the orthogonal multi-sine of
+    ``[experiments.broadband]`` in casing space, to the targets of its ``control`` spec.
+
+    It is configured with the leg accelerometers' geometry (``casing_from_legs``, Eq. 30: the lab's sensor
+    layout), never with the platform's dynamics.
+    """
+    bb = setup.experiments.broadband
+    plan = broadband_plan(bb, setup.fs_hz)
+    grid = LineGrid(setup.fs_hz, plan.period_samples, plan.bins)
+    program = broadband_program(bb.control, grid, bb.n_realisations, bb.transient_periods,
+                                bb.periods_per_realisation, spec.seed)
+    return Controller(program, setup.controller, setup.fs_hz, CasingReconstructor(setup.platform).matrix)
+
+
+class ClosedLoopProgram:
+    """A :class:`vibration_control.Controller` as the controller node's program."""
+
+    crest_factor = None
+
+    def __init__(self, controller: Controller) -> None:
+        self.controller = controller
+        self.n_total = controller.n_total
+        self.schedule = controller.schedule
+
+    def drive_ready(self) -> np.ndarray:
+        return self.controller.drive_ready()
+
+    def observe(self, legs: np.ndarray) -> None:
+        self.controller.observe(legs)
+
+    def accuracy(self) -> dict | None:
+        return self.controller.accuracy_dict()
+
+
+def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
+    """The run's setup and spec as every node gets them: its length (the broadband schedule's, or the
+    controller's: pre-test, ramp, corrections and the realisations) and, in a controlled run, the first
+    sample of the measurement segment the estimator analyses (``spec.analysis_start``)."""
+    if not controlled(setup, spec):
+        return run_setup(setup, spec), spec
+    ctl = broadband_controller(setup, spec)
+    return (replace(setup, duration_s=ctl.n_total / setup.fs_hz),
+            replace(spec, analysis_start=int(ctl.schedule.measurement)))
 

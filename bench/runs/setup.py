@@ -41,6 +41,7 @@ from stewart.backends import make_platform
 from stewart.drive_shaping import RandomForces, casing_variance_gains, flat_casing_multisine, random_force_levels
 from stewart.excitation import ExcitationParams
 from stewart.params import CARTESIAN_AXES, PlatformParams
+from vibration_control import ControllerParams
 
 class RunKind(enum.StrEnum):
     """What a run is for in the campaign."""
@@ -85,6 +86,10 @@ class RunSpec:
         Seed of the random forces (periodic: of the realisations' phases).
     experiment : int or None
         Table 2's experiment number.
+    analysis_start : int
+        First sample the estimator analyses [samples]: the start of the controller's measurement segment
+        in a controlled run (the test plan, set by :func:`bench.runs.programs.run_plan`); 0 otherwise, and
+        then ``[experiments] discard_s`` applies.
     """
 
     name: str
@@ -95,6 +100,7 @@ class RunSpec:
     casing_rms: np.ndarray | None
     seed: int
     experiment: int | None = None
+    analysis_start: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -119,6 +125,9 @@ class RunSpec:
             raise ValueError("spec.casing_rms is needed for a multi-sine excitation")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
             raise ValueError(f"spec.seed must be an integer >= 0, got {self.seed!r}")
+        a = self.analysis_start
+        if isinstance(a, bool) or not isinstance(a, int | np.integer) or a < 0:
+            raise ValueError(f"spec.analysis_start must be an integer >= 0, got {a!r}")
 
 
 @dataclass
@@ -161,6 +170,7 @@ class LabSetup:
     drive: DriveParams
     demodulator: DemodulatorParams
     sensors: SensorNoiseParams
+    controller: ControllerParams
     nominal: ModalModel
     as_built: ModalModel
     sensitivity_rad_s_per_kg: float
@@ -206,6 +216,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
         lowpass=build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass"), drive=drive,
         demodulator=build(DemodulatorParams, cfg["meter"]["demodulator"], "meter.demodulator"),
         sensors=build(SensorNoiseParams, cfg["meter"]["sensors"], "meter.sensors"),
+        controller=build(ControllerParams, cfg["controller"], "controller"),
         nominal=nominal, as_built=as_built,
         # The instrument's calibration constant S (Eq. 20) is the nominal model's, as a maker would
         # calibrate from the design; the as-built tube's true S differs slightly.

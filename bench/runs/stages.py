@@ -155,11 +155,13 @@ class EstimatorResult:
 
 class EstimatorStage:
     """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on, and the
-    periodic FRF from sample 0 when ``periodic`` is given (the broadband run)."""
+    periodic FRF from sample ``periodic_start`` when ``periodic`` is given (the broadband run; a
+    controlled run's measurement segment begins after the controller's pre-test and ramp)."""
 
     def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int,
-                 periodic: PeriodicFrfEstimator | None = None) -> None:
+                 periodic: PeriodicFrfEstimator | None = None, periodic_start: int = 0) -> None:
         self.periodic = periodic
+        self.periodic_start = int(periodic_start)
         self.reconstruct = CasingReconstructor(platform)
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
         self.discard = int(discard_samples)
@@ -173,9 +175,11 @@ class EstimatorStage:
         """Take one block of samples ``first_sample`` ... (all arrays aligned on it)."""
         n = leg_acceleration.shape[1]
         start = max(0, self.discard - first_sample)
-        if self.periodic is not None:
-            a_all = self.reconstruct.process(leg_acceleration)
-            self.periodic.process(a_all, np.vstack([0.5 * (s1 - s2), 0.5 * (s1 + s2), s1, s2]))
+        p0 = max(0, self.periodic_start - first_sample)
+        if self.periodic is not None and p0 < n:
+            a_all = self.reconstruct.process(leg_acceleration[:, p0:])
+            s1p, s2p = s1[p0:], s2[p0:]
+            self.periodic.process(a_all, np.vstack([0.5 * (s1p - s2p), 0.5 * (s1p + s2p), s1p, s2p]))
         if start < n:
             a0 = self.reconstruct.process(leg_acceleration[:, start:])
             y_act = 0.5 * (s1[start:] - s2[start:])
