@@ -9,9 +9,9 @@ import rerun.chunk as rc
 from bench.config import load_config, merge
 from bench.lab.reproduce import reproduce
 
-SHORT = {"experiments": {"discard_s": 0.5,
-                         "broadband": {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1,
-                                       "periods_per_realisation": 2}},
+from tests.bench.short_schedules import BROADBAND_9S, QUICK_CONTROLLER
+
+SHORT = {"experiments": {"discard_s": 0.5, "broadband": BROADBAND_9S}, "controller": QUICK_CONTROLLER,
          "analysis": {"transmissibility": {"n_points": 2000}}}
 DURATION_S = 2.5  # given as --duration would give it: config.toml must say so
 

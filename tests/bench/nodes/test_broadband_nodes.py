@@ -1,5 +1,6 @@
 """The broadband run through the node processes: the periodic FRF (``estimator/result`` part "frf")
-equals the in-process one bit for bit, and the run has its schedule's length."""
+equals the in-process one bit for bit, and the run has its controller's schedule's length (the closed
+loop through the controller node gives the drive the in-process loop gives)."""
 
 import uuid
 
@@ -10,17 +11,17 @@ from bench.lab.node_executor import NodeExecutor
 from bench.runs.setup import campaign_runs, lab_setup
 from tests.bench.nodes.test_nodes import assert_same_result, short_cfg
 
-BROADBAND_9S = {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1, "periods_per_realisation": 2}
+from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
 
 
 def test_broadband_frf_through_nodes_equals_in_process():
-    cfg = short_cfg(experiments={"broadband": BROADBAND_9S})
+    cfg = short_cfg(experiments={"broadband": BROADBAND_9S}, controller=QUICK_CONTROLLER)
     setup = lab_setup(cfg)
     spec = next(r for r in campaign_runs(setup) if r.name == "broadband")
     with NodeExecutor(cfg, f"tbb{uuid.uuid4().hex[:6]}") as ex:
         nodes = ex(setup, spec)
     local = run_in_process(setup, spec)
-    assert nodes.duration_s == local.duration_s == 9.0 and nodes.n_samples == 216000
+    assert nodes.duration_s == local.duration_s == CONTROLLED_BROADBAND_S and nodes.n_samples == 504000
     assert_same_result(nodes, local)
     a, b = nodes.estimate.frf, local.estimate.frf
     for name in ("f_hz", "H", "sigma_noise", "u_rms", "condition"):

@@ -10,6 +10,7 @@ from bench.nodes.frf_codec import decode_frf, encode_frf
 from bench.report.uff import write_frf_uff
 from bench.runs.broadband import FRF_OUTPUTS, PeriodicForces, broadband_plan
 from bench.experiment_params import BroadbandParams
+from bench.runs.programs import run_plan
 from bench.runs.setup import campaign_runs, lab_setup, run_setup
 from estimator.periodic_frf import PeriodicFrf
 from meter.modal import CASING_AXES
@@ -33,8 +34,14 @@ def test_default_schedule_and_run_length():
     assert params.length_s == 216.0 == plan.n_samples / FS
     setup = lab_setup(load_config(), duration_s=10.0)
     runs = {r.name: r for r in campaign_runs(setup)}
-    assert run_setup(setup, runs["broadband"]).duration_s == 216.0
+    assert run_setup(setup, runs["broadband"]).duration_s == 216.0  # open loop: the schedule alone
     assert run_setup(setup, runs["table2_1"]) is setup  # the other runs keep --duration
+    # Controlled (the default): the controller's pre-test (36 s), quiet gap (1 s), ramp and corrections
+    # (4 x 3.25 s) come first; the estimator analyses from the measurement segment on.
+    bb_setup, bb_spec = run_plan(setup, runs["broadband"])
+    assert bb_spec.analysis_start == 50 * 48000 // 2
+    assert bb_setup.duration_s == 216.0 + 50.0
+    assert run_plan(setup, runs["table2_1"]) == (setup, runs["table2_1"])
 
 
 def test_period_must_be_whole_samples():

@@ -10,9 +10,9 @@ from bench.lab.executor import run_in_process
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import load_config, merge
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
-#: A 9 s broadband schedule: 0.5 s periods, 6 realisations of 1 + 2 periods.
-BROADBAND_9S = {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1, "periods_per_realisation": 2}
+from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
+
+SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}, "controller": QUICK_CONTROLLER}
 
 
 def _short_setup(block_size, overrides=None):
@@ -34,13 +34,14 @@ def test_table2_numbers_do_not_depend_on_block_size():
 
 
 def test_broadband_frf_does_not_depend_on_block_size():
-    # The periodic FRF (the modes' identification: tests/bench/runs/test_modal_family.py) on a 9 s schedule.
+    # The periodic FRF (the modes' identification: tests/bench/runs/test_modal_family.py) on a 9 s schedule,
+    # controlled: the drive is the controller's (its corrections depend on the accelerometer samples only).
     frfs = []
     for block in (1000, 2400):
         setup = _short_setup(block, {"experiments": {"broadband": BROADBAND_9S}})
         spec = next(r for r in campaign_runs(setup) if r.name == "broadband")
         result = run_in_process(setup, spec)
-        assert result.duration_s == 9.0
+        assert result.duration_s == CONTROLLED_BROADBAND_S
         frfs.append(result.estimate.frf)
     np.testing.assert_allclose(frfs[1].H, frfs[0].H, rtol=1e-9, atol=0)
     np.testing.assert_allclose(frfs[1].sigma_noise, frfs[0].sigma_noise, rtol=1e-7, atol=0)
