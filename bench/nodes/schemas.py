@@ -52,13 +52,20 @@ RUN_RECORD = _object("run record", {
                 "additionalProperties": _object("input counters", {
                     "blocks": {"type": "integer"}, "samples": {"type": "integer"}, "last": {"type": "boolean"}},
                     ["blocks", "samples", "last"])},
+    "schedule": {"type": "object", "additionalProperties": {"type": "integer"},
+                 "description": "controller: where the run's segments begin (pretest, ramp, control, "
+                                "measurement, end) [samples]"},
+    "accuracy": {"type": ["object", "null"],
+                 "description": "controller, once done: the control accuracy reached (null: open loop)"},
 }, ["run_id", "spec", "state", "error", "n_total", "samples", "stage_s", "wall_s"])
 
 REPLIES: dict[str, dict[str, Any]] = {
     "start_run": _object("start_run result", {
         "run_id": {"type": "string"}, "state": {"const": RunState.ARMED.value}, "n_total": {"type": "integer"},
         "crest_factor": {"type": ["array", "null"], "items": {"type": "number"},
-                         "description": "platform: multi-sine crest factor per direction"},
+                         "description": "controller: multi-sine crest factor per direction (open loop)"},
+        "schedule": {"type": "object", "additionalProperties": {"type": "integer"},
+                     "description": "controller: where the run's segments begin [samples]"},
     }, ["run_id", "state", "n_total"]),
     "run_status": _object("run_status result", {
         "node": {"type": "string"}, "run": {"anyOf": [RUN_RECORD, {"type": "null"}]},
