@@ -379,6 +379,11 @@ class Controller:
         return max(min(ev), self._observed + 1)
 
     @property
+    def samples_observed(self) -> int:
+        """Accelerometer samples observed so far."""
+        return self._observed
+
+    @property
     def _pre_periods_total(self) -> int:
         return self._pre.n_samples // self._pre.period_samples
 

@@ -1,13 +1,14 @@
 """The low-level pre-test: the 6x6 drive-to-casing FRF matrix from a periodic orthogonal multi-sine.
 
 The controller drives its six outputs (coil current commands) with six orthogonal random-phase
-realisations of a flat multi-sine (:func:`estimator.multisine.orthogonal_multisine`), each
+realisations of a multi-sine (phases of :func:`estimator.multisine.orthogonal_phases`), flat above a
+corner frequency and rising as 1/f^2 below it (``corner_hz``), each
 ``transient_periods`` periods (discarded) plus ``periods`` periods (averaged), and estimates the
 leakage-free FRF ``H(f_k)`` from drive to the casing accelerations reconstructed from the leg
 accelerometers (Eq. 30), with its noise level from the period scatter
 (:class:`estimator.periodic_frf.PeriodicFrfEstimator`). The pre-test grid is coarser than a fine run grid
 (a shaker's response is smooth: its suspension modes are a few hertz wide); :meth:`PretestResult.at`
-interpolates it to any run's lines with a complex cubic spline.
+interpolates it to any run's lines with a complex cubic spline of its inverse.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft
 from scipy.interpolate import CubicSpline
 
-from estimator.multisine import orthogonal_multisine
+from estimator.multisine import orthogonal_phases
 from estimator.periodic_frf import PeriodicFrfEstimator, PeriodicFrfParams
 from paramdoc import documented, param
 
@@ -27,15 +29,23 @@ N_CHANNELS = 6
 @documented
 @dataclass(frozen=True)
 class PretestParams:
-    """The low-level pre-test (drive space, flat spectrum, six orthogonal realisations)."""
+    """The low-level pre-test (drive space, six orthogonal realisations, flat above a corner frequency)."""
 
     line_spacing_hz: float = param(
         0.5, "Hz", "Line spacing of the pre-test multi-sine (period 1 / spacing); fs / spacing must be whole. "
         "0.5 Hz puts about three lines in the half-power band of a shaker mode at 20 Hz with 3 % damping.",
     )
-    drive_rms: float = param(
-        0.05, "A", "RMS of each drive channel during the pre-test (flat multi-sine): the pre-test level.",
+    line_amplitude: float = param(
+        4.0e-4, "A", "Peak amplitude of every pre-test line above the corner (the pre-test level): on the default "
+        "0.5 Hz grid over 1-550 Hz about 0.01 A RMS per channel above the corner, moving the default "
+        "platform's casing 0.03 m/s^2 RMS in z (its suspension modes).",
     )
+    corner_hz: float = param(
+        20.0, "Hz", "Below this frequency the line amplitudes rise as (corner / f)^2: a shaker's casing "
+        "acceleration per drive falls as f^2 below its suspension modes (about 22 Hz here, Section 4.1), so "
+        "the rise keeps the pre-test's signal-to-noise ratio down to the lowest line.",
+    )
+    max_rise_db: float = param(40.0, "dB", "Cap of that low-frequency rise of the line amplitudes.")
     transient_periods: int = param(1, "-", "Periods discarded after each realisation change.")
     periods: int = param(2, "-", "Periods averaged per realisation (>= 2: the noise level needs their scatter).")
     margin_lines: int = param(
@@ -44,7 +54,7 @@ class PretestParams:
     seed: int = param(9, "-", "Seed of the pre-test's random phases.")
 
     def __post_init__(self) -> None:
-        for name in ("line_spacing_hz", "drive_rms"):
+        for name in ("line_spacing_hz", "line_amplitude", "corner_hz", "max_rise_db"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
                 raise ValueError(f"pretest.{name} must be a positive number, got {v!r}")
@@ -85,9 +95,14 @@ class PretestResult:
         return np.linalg.norm(self.sigma_noise, axis=(1, 2)) / np.linalg.norm(self.H, axis=(1, 2))
 
     def at(self, f_hz: np.ndarray) -> np.ndarray:
-        """H interpolated to ``f_hz`` (n, 6, 6) by a complex cubic spline, held constant beyond the ends."""
+        """H interpolated to ``f_hz`` (n, 6, 6), held constant beyond the ends.
+
+        The complex cubic spline runs through ``H^-1`` (casing to drive), not H: a shaker's inverse
+        response is smooth where H has its resonances (for a mass-spring-damper it is a low-order
+        polynomial in 1/f), so a few lines per resonance width interpolate it closely.
+        """
         f = np.clip(np.asarray(f_hz, dtype=float), self.f_hz[0], self.f_hz[-1])
-        return CubicSpline(self.f_hz, self.H, axis=0)(f)
+        return np.linalg.inv(CubicSpline(self.f_hz, np.linalg.inv(self.H), axis=0)(f))
 
 
 class Pretest:
@@ -116,8 +131,13 @@ class Pretest:
         self.fs_hz = float(fs_hz)
         self.period_samples = n
         self.bins = np.arange(k_lo, k_hi + 1)
-        waves = orthogonal_multisine(N_CHANNELS, n, self.bins, N_CHANNELS, np.random.default_rng(params.seed))
-        self._waves = waves * params.drive_rms  # (6 realisations, 6 channels, N)
+        f = self.bins * df
+        amp = params.line_amplitude * np.minimum((params.corner_hz / f) ** 2, 10 ** (params.max_rise_db / 20))
+        amp = np.maximum(amp, params.line_amplitude)
+        spec = np.zeros((N_CHANNELS, N_CHANNELS, n // 2 + 1), dtype=complex)
+        spec[:, :, self.bins] = amp * orthogonal_phases(N_CHANNELS, self.bins.size, N_CHANNELS,
+                                                        np.random.default_rng(params.seed))
+        self._waves = fft.irfft(spec * (n / 2.0), n=n, axis=-1)  # (6 realisations, 6 channels, N) [A]
         self._block = params.transient_periods + params.periods
         self.n_samples = N_CHANNELS * self._block * n
         self._estimator = PeriodicFrfEstimator(params.frf_params, self.fs_hz, n, self.bins, N_CHANNELS,

@@ -16,9 +16,11 @@ from stewart.params import LegParams, PlatformParams
 from vibration_control import ControlSpec, DirectionSpec
 
 
-def scaled_platform(stiffness: float = 1.0, mass: float = 1.0, seed: int = 4472) -> PlatformParams:
-    """Default platform with leg stiffness (so its suspension frequencies^2) and moving mass scaled."""
+def scaled_platform(frequency: float = 1.0, mass: float = 1.0, seed: int = 4472) -> PlatformParams:
+    """Default platform with its suspension frequencies scaled by ``frequency`` and its moving mass (and
+    inertia) by ``mass``: leg stiffness scaled by ``frequency^2 * mass``."""
     p = PlatformParams()
+    stiffness = frequency**2 * mass
     legs = dataclasses.replace(p.legs, stiffness_n_m=list(np.asarray(p.legs.stiffness_n_m) * stiffness))
     assert isinstance(legs, LegParams)
     acc = dataclasses.replace(p.accelerometer, seed=seed)
@@ -68,7 +70,7 @@ def run_closed_loop(ctl, plant: Plant, block: int, record_drive: bool = False):
     return np.concatenate(drive, axis=1) if record_drive else None
 
 
-def test_spec(scale_db: float = 0.0, **direction) -> ControlSpec:
+def shaker_spec(scale_db: float = 0.0, **direction) -> ControlSpec:
     """A six-direction spec shaped like a shaker test: rising to a plateau, rolling off at the top."""
     g = 10.0 ** (scale_db / 10.0)
     trans = DirectionSpec(frequencies_hz=[1.0, 20.0, 200.0, 550.0], levels=[2e-7 * g, 4e-6 * g, 4e-6 * g, 1e-6 * g],

@@ -1,0 +1,177 @@
+"""The closed loop on the virtual platform with its DAQ noise: targets reached on platforms the
+controller was not tuned on, aborts named and prompt, a drive independent of the block size."""
+
+import re
+
+import numpy as np
+import pytest
+
+from tests.vibration_control.harness import Plant, run_closed_loop, scaled_platform, shaker_spec
+from vibration_control import (
+    ControlAbort,
+    Controller,
+    ControllerParams,
+    DirectionSpec,
+    LineGrid,
+    PretestParams,
+    broadband_program,
+    table2_program,
+)
+
+FS = 2400.0  # the platform simulation is exact (ZOH) at any rate; 1-550 Hz needs only > 1.1 kHz
+GRID = LineGrid.spanning(FS, 0.5, 1.0, 550.0)  # 2 s period: the fast tests' reduced Table 2 grid
+ABORT = re.compile(r"controller: abort: (x|y|z|theta_x|theta_y|theta_z), 1/6-octave band "
+                   r"[\d.]+-[\d.]+ Hz at [+-]\d+\.\d dB, beyond the \+-6\.0 dB abort limit")
+
+#: (suspension frequency factor, mass factor): nominal and +-25 %, never tuned on
+PLATFORMS = [(1.0, 1.0), (0.75, 1.25), (1.25, 0.75), (1.25, 1.25), (0.75, 0.75)]
+
+
+def _assert_on_target(acc) -> None:
+    assert acc is not None
+    for i, d in enumerate(acc.directions):
+        assert acc.rms_error_db[i] <= 1.0, (d, acc.as_dict())
+        assert abs(acc.worst_band_db[i]) <= 3.0, (d, acc.as_dict())
+    assert acc.within_tolerance
+
+
+@pytest.mark.parametrize("frequency, mass", PLATFORMS)
+def test_table2_like_run_reaches_its_target(frequency, mass):
+    prog = table2_program(shaker_spec(), GRID, measured_periods=3, seed=21)
+    plant = Plant(scaled_platform(frequency, mass, seed=5), FS)
+    ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+    drive = run_closed_loop(ctl, plant, 1000, record_drive=True)
+    assert drive.shape == (6, ctl.n_total)
+    acc = ctl.accuracy()
+    _assert_on_target(acc)
+    assert acc.measured_periods == 3
+    assert acc.iterations == 4  # two ramp levels and two at full level: the default settings
+    assert acc.pretest_s == pytest.approx(36.0)
+    # the measurement segment is whole periods of a frozen drive
+    s = ctl.schedule
+    assert s.end == ctl.n_total and s.end - s.measurement == 3 * GRID.period_samples
+    n = GRID.period_samples
+    seg = drive[:, s.measurement:s.end].reshape(6, 3, n)
+    np.testing.assert_array_equal(seg[:, 0], seg[:, 2])
+
+
+@pytest.mark.parametrize("frequency, mass", PLATFORMS[:3])
+def test_broadband_like_orthogonal_run_reaches_its_target(frequency, mass):
+    prog = broadband_program(shaker_spec(-3.0), LineGrid.spanning(FS, 0.5, 25.0, 640.0), n_realisations=6,
+                             transient_periods=3, measured_periods=2, seed=8)
+    plant = Plant(scaled_platform(frequency, mass, seed=6), FS)
+    ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+    drive = run_closed_loop(ctl, plant, 2400, record_drive=True)
+    _assert_on_target(ctl.accuracy())
+    assert ctl.accuracy().measured_periods == 12
+    s = ctl.schedule
+    n, per = GRID.period_samples, 3 + 2
+    assert s.end - s.measurement == 6 * per * n
+    # frozen drive in each realisation's measured periods; the realisations differ
+    real = drive[:, s.measurement:s.end].reshape(6, 6, per, n)
+    np.testing.assert_array_equal(real[:, :, 3], real[:, :, 4])
+    assert not np.allclose(real[:, 0, 4], real[:, 1, 4])
+
+
+def test_a_coil_losing_half_its_gain_aborts_within_one_control_update():
+    prog = table2_program(shaker_spec(), GRID, measured_periods=4, seed=21)
+    p = scaled_platform(seed=7)
+    params = ControllerParams()
+    ctl = Controller(prog, params, FS, Plant(p, FS).casing_matrix)
+    fault = ctl.schedule.measurement + GRID.period_samples + GRID.period_samples // 3  # 2nd period
+    half = np.ones(6)
+    half[2] = 0.5
+    plant = Plant(p, FS, coil_scale=half, fault_sample=fault)
+    with pytest.raises(ControlAbort) as info:
+        run_closed_loop(ctl, plant, 1000)
+    assert ABORT.match(str(info.value)), str(info.value)
+    # the measured period in which the fault happens is the one that stops the run
+    first_end = ctl.schedule.measurement + 2 * GRID.period_samples
+    assert ctl.samples_observed == first_end, (ctl.samples_observed, first_end)
+    assert ctl.accuracy().measured_periods == 1  # only the period before the fault was counted
+
+
+def test_an_amplifier_gain_step_crosses_the_abort_band_during_the_ramp():
+    prog = table2_program(shaker_spec(), GRID, measured_periods=2, seed=4)
+    p = scaled_platform(seed=8)
+    ctl = Controller(prog, ControllerParams(), FS, Plant(p, FS).casing_matrix)
+    fault = ctl.schedule.ramp + 10  # every coil at 2.5x its current from the ramp's start (+8 dB)
+    plant = Plant(p, FS, coil_scale=np.full(6, 2.5), fault_sample=fault)
+    with pytest.raises(ControlAbort, match=ABORT) as info:
+        run_closed_loop(ctl, plant, 500)
+    assert "at +8." in str(info.value) and "(level -12 dB" in str(info.value)
+    assert ctl.iterations == 0
+
+
+def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
+    base = shaker_spec()
+    z = base.z
+    full_rms = np.sqrt(np.sum(base.line_amplitudes(GRID.f_hz, GRID.df_hz)[2] ** 2 / 2))
+    limited = DirectionSpec(frequencies_hz=list(z.frequencies_hz), levels=list(z.levels),
+                            rms_limit=0.4 * full_rms)
+    spec = type(base)(x=base.x, y=base.y, z=limited, theta_x=base.theta_x, theta_y=base.theta_y,
+                      theta_z=base.theta_z)
+    prog = table2_program(spec, GRID, measured_periods=2, seed=4)
+    plant = Plant(scaled_platform(seed=9), FS)
+    # a lab sets its pre-test below the test's limits (the default level moves z 0.03 m/s^2 RMS)
+    params = ControllerParams(pretest=PretestParams(line_amplitude=5e-5))
+    ctl = Controller(prog, params, FS, plant.casing_matrix)
+    with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.e-]+ beyond the [\d.e-]+ RMS "
+                                           r"limit \(at -6 dB\)"):
+        run_closed_loop(ctl, plant, 1000)
+    assert ctl.iterations == 1  # the -12 dB level (0.25 of full) passed and was corrected
+
+
+def test_drive_is_independent_of_the_observe_block_size():
+    prog = table2_program(shaker_spec(), GRID, measured_periods=2, seed=2)
+    params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
+    drives = []
+    for block in (240, 1000, 24000):
+        plant = Plant(scaled_platform(seed=3), FS)
+        ctl = Controller(prog, params, FS, plant.casing_matrix)
+        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
+        assert ctl.iterations == 4
+    for d in drives[1:]:
+        np.testing.assert_array_equal(d, drives[0])
+
+
+def test_observing_samples_never_driven_is_refused():
+    prog = table2_program(shaker_spec(), GRID, measured_periods=1, seed=2)
+    ctl = Controller(prog, ControllerParams(), FS, np.eye(6))
+    d = ctl.drive_ready()
+    assert d.shape == (6, int(0.25 * FS))
+    assert ctl.drive_ready().shape == (6, 0)
+    with pytest.raises(ValueError, match="released"):
+        ctl.observe(np.zeros((6, d.shape[1] + 1)))
+    with pytest.raises(ValueError, match="fs_hz"):
+        Controller(prog, ControllerParams(), 2000.0, np.eye(6))
+
+
+def test_secant_update_makes_h_reproduce_the_measured_pair():
+    rng = np.random.default_rng(0)
+    prog = table2_program(shaker_spec(), GRID, measured_periods=1, seed=2)
+    ctl = Controller(prog, ControllerParams(secant_gain=1.0), FS, np.eye(6))
+    n = GRID.bins.size
+    ctl._H = rng.standard_normal((n, 6, 6)) + 1j * rng.standard_normal((n, 6, 6))
+    h_true = ctl._H + 0.1 * (rng.standard_normal((n, 6, 6)) + 1j * rng.standard_normal((n, 6, 6)))
+    d = rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6))
+    y = np.einsum("koi,ki->ko", h_true, d)
+    h_old = ctl._H.copy()
+    ctl._secant_update(d, y)
+    np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, d), y, rtol=1e-10, atol=1e-12)
+    # a rank-one change: directions orthogonal to d are left as they were
+    v = rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6))
+    v -= d * (np.sum(np.conj(d) * v, axis=1) / np.sum(np.abs(d) ** 2, axis=1))[:, None]
+    np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, v), np.einsum("koi,ki->ko", h_old, v),
+                               rtol=1e-10, atol=1e-10)
+
+
+def test_the_default_pretest_exceeds_a_tight_rms_limit_and_stops_there():
+    base = shaker_spec()
+    limited = DirectionSpec(frequencies_hz=list(base.z.frequencies_hz), levels=list(base.z.levels), rms_limit=0.01)
+    spec = type(base)(x=base.x, y=base.y, z=limited, theta_x=base.theta_x, theta_y=base.theta_y,
+                      theta_z=base.theta_z)
+    ctl = Controller(table2_program(spec, GRID, 1, 4), ControllerParams(), FS, Plant(scaled_platform(), FS).casing_matrix)
+    with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.]+ beyond the 0.01 RMS limit \(the pre-test\)"):
+        run_closed_loop(ctl, Plant(scaled_platform(), FS), 1000)
+    assert ctl.samples_observed == int(FS / PretestParams().line_spacing_hz)  # its first period
