@@ -12,8 +12,10 @@ samples arrive):
 2. *updates*: the drive spectrum ``D = H^-1 T`` (per line, 6x6) is switched in at a change point c. The
    platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
    its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
-   the secant (Broyden) update ``H <- H + g (Y - H D) D^H / (D^H D)`` makes H reproduce the measured
-   pair, and the next drive ``D = H^-1 T`` takes effect ``lead_s`` after the period's last sample: the
+   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair;
+   it runs as recursive least squares (forgetting factor lambda), so repeated drives in one direction
+   average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
+   the period's last sample: the
    fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
    matters. One update costs settle + N + lead samples;
 3. the level ramp (``ramp_db``, ``updates_per_level`` updates each), then ``control_updates`` updates
@@ -28,9 +30,11 @@ raises :class:`ControlAbort` at once, naming the direction and the band (also du
 the RMS limit). The drive after the last sample of the program is not produced.
 
 Why per-line secant updates rather than re-identifying H: after the pre-test only one drive vector per
-line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H exactly in
-the direction that is driven (what matters for the next drive), and across the orthogonal realisations
-of a broadband run the driven directions span all six, so H converges everywhere.
+line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H in the
+direction that is driven (what matters for the next drive), and across the orthogonal realisations of a
+broadband run the driven directions span all six, so H converges everywhere. A plain secant step takes
+each period's accelerometer noise fully into H (on Table 2's lowest level that left 0.8 dB RMS line
+error); the least-squares form averages it (0.5 dB there, see the report).
 """
 
 from __future__ import annotations
@@ -71,8 +75,14 @@ class ControllerParams:
     )
     updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
     control_updates: int = param(2, "-", "Corrections at the full level before the program's realisations start.")
-    secant_gain: float = param(
-        1.0, "-", "Gain g of the secant update, in (0, 1]: 1 takes each measurement fully, smaller averages noise.",
+    prior_weight: float = param(
+        0.01, "-", "Weight of the pre-test's H against one measured period, along the drive first applied at "
+        "each line: small, so the first correction takes the measurement almost fully (a secant step).",
+    )
+    forgetting: float = param(
+        0.9, "-", "Forgetting factor lambda of the recursive least squares, in (0, 1]: measurements older by "
+        "m updates weigh lambda^m (a memory of about 1 / (1 - lambda) = 10 updates), so the estimate still "
+        "follows a slowly changing shaker while it averages the accelerometer noise.",
     )
 
     def __post_init__(self) -> None:
@@ -93,9 +103,10 @@ class ControllerParams:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        g = self.secant_gain
-        if isinstance(g, bool) or not isinstance(g, int | float) or not 0 < g <= 1:
-            raise ValueError(f"secant_gain must be in (0, 1], got {g!r}")
+        for name in ("prior_weight", "forgetting"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -238,6 +249,7 @@ class Controller:
         self._observed = 0
         self._released = 0
         self._H: np.ndarray | None = None  # (n_lines, 6, 6)
+        self._P: np.ndarray | None = None  # (n_lines, 6, 6): the least-squares covariance in drive space
         self._drives: dict[int, np.ndarray] = {}  # change index -> drive line spectrum (n_lines, 6)
         self._waves: dict[int, np.ndarray] = {}  # change index -> one period of drive (6, N)
         self._win_i = 0
@@ -442,13 +454,25 @@ class Controller:
             self._secant_update(self._drives[w.change], y.T)
 
     def _secant_update(self, d: np.ndarray, y: np.ndarray) -> None:
-        """Per line ``H <- H + g (Y - H D) D^H / (D^H D)`` for drive d and response y (n_lines, 6)."""
+        """Per line the recursive-least-squares step for drive d and response y (n_lines, 6).
+
+        ``K = P D / (lambda + D^H P D)``, ``H <- H + (Y - H D) K^H``, ``P <- (P - K D^H P) / lambda``: with
+        ``P = p I`` and ``p |D|^2 >> lambda`` this is the secant (Broyden) step
+        ``H <- H + (Y - H D) D^H / (D^H D)``; repeated drives along the same direction are averaged with
+        weights |D|^2 (their signal-to-noise ratio), new directions are taken almost fully.
+        """
+        if self._P is None:  # the pre-test's H counts as prior_weight of the first measurement
+            dd = np.sum(np.abs(d) ** 2, axis=1)
+            p0 = np.where(dd > 0, 1.0 / (self.params.prior_weight * np.where(dd > 0, dd, 1.0)), 0.0)
+            self._P = p0[:, None, None] * np.eye(N_CHANNELS)[None]
+        lam = self.params.forgetting
+        pd = np.einsum("kij,kj->ki", self._P, d)  # P D
+        den = lam + np.einsum("ki,ki->k", np.conj(d), pd).real
+        gain = pd / den[:, None]  # K
         resid = y - np.einsum("koi,ki->ko", self._H, d)
-        dd = np.sum(np.abs(d) ** 2, axis=1)
-        ok = dd > 0
-        step = np.zeros_like(self._H)
-        step[ok] = resid[ok, :, None] * np.conj(d[ok])[:, None, :] / dd[ok, None, None]
-        self._H = self._H + self.params.secant_gain * step
+        self._H = self._H + resid[:, :, None] * np.conj(gain)[:, None, :]
+        dp = np.einsum("ki,kij->kj", np.conj(d), self._P)  # D^H P
+        self._P = (self._P - gain[:, :, None] * dp[:, None, :]) / lam
         self.iterations += 1
 
     def _check_rms(self, rms: np.ndarray, when: str) -> None:

@@ -147,23 +147,34 @@ def test_observing_samples_never_driven_is_refused():
         Controller(prog, ControllerParams(), 2000.0, np.eye(6))
 
 
-def test_secant_update_makes_h_reproduce_the_measured_pair():
+def _random_h(rng, n):
+    return rng.standard_normal((n, 6, 6)) + 1j * rng.standard_normal((n, 6, 6))
+
+
+def test_first_update_is_the_secant_step_and_later_ones_average_along_a_direction():
     rng = np.random.default_rng(0)
     prog = table2_program(shaker_spec(), GRID, measured_periods=1, seed=2)
-    ctl = Controller(prog, ControllerParams(secant_gain=1.0), FS, np.eye(6))
+    ctl = Controller(prog, ControllerParams(prior_weight=1e-9, forgetting=1.0), FS, np.eye(6))
     n = GRID.bins.size
-    ctl._H = rng.standard_normal((n, 6, 6)) + 1j * rng.standard_normal((n, 6, 6))
-    h_true = ctl._H + 0.1 * (rng.standard_normal((n, 6, 6)) + 1j * rng.standard_normal((n, 6, 6)))
+    ctl._H = _random_h(rng, n)
+    h_true = ctl._H + 0.1 * _random_h(rng, n)
     d = rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6))
     y = np.einsum("koi,ki->ko", h_true, d)
     h_old = ctl._H.copy()
     ctl._secant_update(d, y)
-    np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, d), y, rtol=1e-10, atol=1e-12)
-    # a rank-one change: directions orthogonal to d are left as they were
+    # the secant (Broyden) step: H reproduces the measured pair ...
+    np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, d), y, rtol=1e-7, atol=1e-9)
+    # ... by a rank-one change: directions orthogonal to d are left as they were
     v = rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6))
     v -= d * (np.sum(np.conj(d) * v, axis=1) / np.sum(np.abs(d) ** 2, axis=1))[:, None]
     np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, v), np.einsum("koi,ki->ko", h_old, v),
-                               rtol=1e-10, atol=1e-10)
+                               rtol=1e-7, atol=1e-7)
+    # a second, noisy measurement along d (twice the drive: four times the weight) is averaged with it
+    noise = 0.01 * (rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6)))
+    ctl._secant_update(2 * d, 2 * y + noise)
+    expected = y + (4 / 5) * noise / 2  # weights 1 and 4 of the two estimates of H d: y and y + noise / 2
+    np.testing.assert_allclose(np.einsum("koi,ki->ko", ctl._H, d), expected, rtol=1e-6, atol=1e-8)
+    assert ctl.iterations == 2
 
 
 def test_the_default_pretest_exceeds_a_tight_rms_limit_and_stops_there():
@@ -171,7 +182,8 @@ def test_the_default_pretest_exceeds_a_tight_rms_limit_and_stops_there():
     limited = DirectionSpec(frequencies_hz=list(base.z.frequencies_hz), levels=list(base.z.levels), rms_limit=0.01)
     spec = type(base)(x=base.x, y=base.y, z=limited, theta_x=base.theta_x, theta_y=base.theta_y,
                       theta_z=base.theta_z)
-    ctl = Controller(table2_program(spec, GRID, 1, 4), ControllerParams(), FS, Plant(scaled_platform(), FS).casing_matrix)
+    plant = Plant(scaled_platform(), FS)
+    ctl = Controller(table2_program(spec, GRID, 1, 4), ControllerParams(), FS, plant.casing_matrix)
     with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.]+ beyond the 0.01 RMS limit \(the pre-test\)"):
-        run_closed_loop(ctl, Plant(scaled_platform(), FS), 1000)
+        run_closed_loop(ctl, plant, 1000)
     assert ctl.samples_observed == int(FS / PretestParams().line_spacing_hz)  # its first period
