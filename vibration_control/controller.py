@@ -47,7 +47,7 @@ from scipy import fft
 
 from paramdoc import documented, param, table
 from vibration_control.bands import Bands
-from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams
+from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams, PretestResult
 from vibration_control.program import MultisineProgram
 from vibration_control.spec import DIRECTIONS
 
@@ -153,6 +153,8 @@ class ControlAccuracy:
         Secant updates made in the run.
     pretest_s : float
         Length of the pre-test [s].
+    pretest_reused : bool
+        Whether the pre-test was an earlier run's (not part of this run's samples).
     measured_periods : int
         Periods averaged for this report.
     control_band_hz : tuple of float
@@ -165,6 +167,7 @@ class ControlAccuracy:
     tolerance_db: np.ndarray
     iterations: int
     pretest_s: float
+    pretest_reused: bool
     measured_periods: int
     control_band_hz: tuple[float, float]
 
@@ -182,6 +185,7 @@ class ControlAccuracy:
                            for i, d in enumerate(self.directions)},
             "iterations": self.iterations,
             "pretest_s": self.pretest_s,
+            "pretest_reused": self.pretest_reused,
             "measured_periods": self.measured_periods,
             "control_band_hz": list(self.control_band_hz),
             "within_tolerance": self.within_tolerance,
@@ -220,10 +224,14 @@ class Controller:
         Sample rate of drive and accelerometers [Hz]; must be the program grid's.
     casing_from_legs : ndarray, shape (6, 6)
         Static matrix R: casing accelerations at the meter origin from the six leg accelerometers (Eq. 30).
+    pretest : PretestResult, optional
+        A pre-test measured earlier on the same set-up (``Controller.pretest_result`` of a previous run):
+        the run then starts with its ramp at sample 0, as a lab reuses its system identification for the
+        next test levels. Its lines must cover the program's.
     """
 
     def __init__(self, program: MultisineProgram, params: ControllerParams, fs_hz: float,
-                 casing_from_legs: np.ndarray) -> None:
+                 casing_from_legs: np.ndarray, pretest: PretestResult | None = None) -> None:
         if not isinstance(program, MultisineProgram):
             raise ValueError(f"program must be a MultisineProgram, got {type(program).__name__}")
         if not np.isclose(fs_hz, program.grid.fs_hz, rtol=1e-12, atol=0):
@@ -237,7 +245,16 @@ class Controller:
         self._bins = grid.bins
         self._lead = int(round(params.lead_s * fs_hz))
         self._settle = int(round(params.settle_s * fs_hz))
-        self._pre = Pretest(params.pretest, fs_hz, float(grid.f_hz[0]), float(grid.f_hz[-1]))
+        if pretest is None:
+            self._pre = Pretest(params.pretest, fs_hz, float(grid.f_hz[0]), float(grid.f_hz[-1]))
+            self._n_pre, self._n_pre_period = self._pre.n_samples, self._pre.period_samples
+        else:
+            if not isinstance(pretest, PretestResult):
+                raise ValueError(f"pretest must be a PretestResult, got {type(pretest).__name__}")
+            if pretest.f_hz[0] > grid.f_hz[0] + 1e-9 or pretest.f_hz[-1] < grid.f_hz[-1] - 1e-9:
+                raise ValueError(f"the given pre-test's lines {pretest.f_hz[0]:g}-{pretest.f_hz[-1]:g} Hz do not "
+                                 f"cover the program's {grid.f_hz[0]:g}-{grid.f_hz[-1]:g} Hz")
+            self._pre, self._n_pre, self._n_pre_period = None, 0, 1
         spec = program.spec
         self._bands = Bands.on_lines(grid.f_hz, grid.f_hz[0], grid.f_hz[-1])
         self._acc_bands = Bands.on_lines(grid.f_hz, *spec.control_band_hz)
@@ -260,7 +277,11 @@ class Controller:
         self._acc_target = np.zeros((N_CHANNELS, grid.bins.size))
         self._acc_periods = 0
         self.iterations = 0
-        self.pretest_result = None
+        self.pretest_result = pretest
+        self._pretest_reused = pretest is not None
+        if pretest is not None:
+            self._H = pretest.at(grid.f_hz)
+            self._handle_events()  # the drive of the run's first change, due at sample 0
 
     # ------------------------------------------------------------------ timeline
     def _build_timeline(self) -> None:
@@ -270,7 +291,7 @@ class Controller:
         changes: list[_Change] = []
         windows: list[_Window] = []
         # a quiet gap after the pre-test: its resonant response rings down before the run's first drive
-        t = self._pre.n_samples + max(lead, settle)
+        t = self._n_pre + max(lead, settle) if self._n_pre else 0
         ramp_start = t
         levels = [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]
         control_start = None
@@ -309,7 +330,7 @@ class Controller:
             transient_periods=prog.transient_periods, measured_periods=prog.measured_periods,
         )
         # the drive of change k is computed once every sample up to its start - lead has been observed
-        self._due = [max(c.start - lead, self._pre.n_samples) for c in changes]
+        self._due = [max(c.start - lead, self._n_pre) for c in changes]
         self._next_change = 0
 
     # ------------------------------------------------------------------ drive
@@ -325,7 +346,7 @@ class Controller:
             return np.zeros((N_CHANNELS, 0))
         out = np.empty((N_CHANNELS, stop - start))
         first = self._changes[0].start
-        n_pre = self._pre.n_samples
+        n_pre = self._n_pre
         if start < n_pre:
             m = min(stop, n_pre) - start
             out[:, :m] = self._pre.drive(start, m)
@@ -382,7 +403,7 @@ class Controller:
     def _next_event(self) -> int:
         ev = [self.n_total]
         if self._pre_period < self._pre_periods_total:
-            ev.append((self._pre_period + 1) * self._pre.period_samples)
+            ev.append((self._pre_period + 1) * self._n_pre_period)
         if self._win_i < len(self._windows):
             w = self._windows[self._win_i]
             ev.append(w.start + self._n if self._observed >= w.start else w.start)
@@ -397,13 +418,13 @@ class Controller:
 
     @property
     def _pre_periods_total(self) -> int:
-        return self._pre.n_samples // self._pre.period_samples
+        return self._n_pre // self._n_pre_period
 
     def _feed(self, pos: int, casing: np.ndarray) -> None:
         n = casing.shape[1]
-        if pos < self._pre.n_samples:
+        if pos < self._n_pre:
             self._pre.process(pos, casing)
-            m = min(n, self._pre.n_samples - pos)
+            m = min(n, self._n_pre - pos)
             self._pre_sq += np.sum(casing[:, :m] ** 2, axis=1)
         if self._win_i < len(self._windows):
             w = self._windows[self._win_i]
@@ -413,7 +434,7 @@ class Controller:
 
     def _handle_events(self) -> None:
         pos = self._observed
-        n_pre = self._pre.period_samples
+        n_pre = self._n_pre_period
         while self._pre_period < self._pre_periods_total and pos >= (self._pre_period + 1) * n_pre:
             rms = np.sqrt(self._pre_sq / n_pre)
             self._pre_sq[:] = 0.0
@@ -501,7 +522,8 @@ class Controller:
             worst_band=tuple(self._acc_bands.label(b) for b in worst),
             tolerance_db=np.array([d.tolerance_db for d in spec.directions]),
             iterations=self.iterations,
-            pretest_s=self._pre.n_samples / self.fs_hz,
+            pretest_s=self.pretest_result.duration_s,
+            pretest_reused=self._pretest_reused,
             measured_periods=self._acc_periods,
             control_band_hz=spec.control_band_hz,
         )

@@ -187,3 +187,19 @@ def test_the_default_pretest_exceeds_a_tight_rms_limit_and_stops_there():
     with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.]+ beyond the 0.01 RMS limit \(the pre-test\)"):
         run_closed_loop(ctl, plant, 1000)
     assert ctl.samples_observed == int(FS / PretestParams().line_spacing_hz)  # its first period
+
+
+def test_a_later_run_reuses_the_pretest_of_an_earlier_one():
+    p = scaled_platform(1.25, 1.25, seed=12)
+    first = Controller(table2_program(shaker_spec(), GRID, 1, 30), ControllerParams(), FS, Plant(p, FS).casing_matrix)
+    run_closed_loop(first, Plant(p, FS), 1000)
+    # the next level of the test, on the same set-up (a new noise realisation: another DAQ seed)
+    prog = table2_program(shaker_spec(-10.0), GRID, 2, 31)
+    plant = Plant(scaled_platform(1.25, 1.25, seed=13), FS)
+    ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix, pretest=first.pretest_result)
+    assert ctl.schedule.ramp == 0
+    assert ctl.n_total == first.n_total - first.schedule.ramp + GRID.period_samples  # no pre-test, one period more
+    run_closed_loop(ctl, plant, 1000)
+    acc = ctl.accuracy()
+    _assert_on_target(acc)
+    assert acc.pretest_reused and acc.pretest_s == first.accuracy().pretest_s
