@@ -12,8 +12,10 @@ samples arrive):
 2. *updates*: the drive spectrum ``D = H^-1 T`` (per line, 6x6) is switched in at a change point c. The
    platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
    its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
-   the secant (Broyden) update ``H <- H + g (Y - H D) D^H / (D^H D)`` makes H reproduce the measured
-   pair, and the next drive ``D = H^-1 T`` takes effect ``lead_s`` after the period's last sample: the
+   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair;
+   it runs as recursive least squares (forgetting factor lambda), so repeated drives in one direction
+   average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
+   the period's last sample: the
    fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
    matters. One update costs settle + N + lead samples;
 3. the level ramp (``ramp_db``, ``updates_per_level`` updates each), then ``control_updates`` updates
@@ -28,9 +30,11 @@ raises :class:`ControlAbort` at once, naming the direction and the band (also du
 the RMS limit). The drive after the last sample of the program is not produced.
 
 Why per-line secant updates rather than re-identifying H: after the pre-test only one drive vector per
-line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H exactly in
-the direction that is driven (what matters for the next drive), and across the orthogonal realisations
-of a broadband run the driven directions span all six, so H converges everywhere.
+line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H in the
+direction that is driven (what matters for the next drive), and across the orthogonal realisations of a
+broadband run the driven directions span all six, so H converges everywhere. A plain secant step takes
+each period's accelerometer noise fully into H (on Table 2's lowest level that left 0.8 dB RMS line
+error); the least-squares form averages it (0.5 dB there, see the report).
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ from scipy import fft
 
 from paramdoc import documented, param, table
 from vibration_control.bands import Bands
-from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams
+from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams, PretestResult
 from vibration_control.program import MultisineProgram
 from vibration_control.spec import DIRECTIONS
 
@@ -71,8 +75,14 @@ class ControllerParams:
     )
     updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
     control_updates: int = param(2, "-", "Corrections at the full level before the program's realisations start.")
-    secant_gain: float = param(
-        1.0, "-", "Gain g of the secant update, in (0, 1]: 1 takes each measurement fully, smaller averages noise.",
+    prior_weight: float = param(
+        0.01, "-", "Weight of the pre-test's H against one measured period, along the drive first applied at "
+        "each line: small, so the first correction takes the measurement almost fully (a secant step).",
+    )
+    forgetting: float = param(
+        0.9, "-", "Forgetting factor lambda of the recursive least squares, in (0, 1]: measurements older by "
+        "m updates weigh lambda^m (a memory of about 1 / (1 - lambda) = 10 updates), so the estimate still "
+        "follows a slowly changing shaker while it averages the accelerometer noise.",
     )
 
     def __post_init__(self) -> None:
@@ -93,9 +103,10 @@ class ControllerParams:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        g = self.secant_gain
-        if isinstance(g, bool) or not isinstance(g, int | float) or not 0 < g <= 1:
-            raise ValueError(f"secant_gain must be in (0, 1], got {g!r}")
+        for name in ("prior_weight", "forgetting"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -142,6 +153,8 @@ class ControlAccuracy:
         Secant updates made in the run.
     pretest_s : float
         Length of the pre-test [s].
+    pretest_reused : bool
+        Whether the pre-test was an earlier run's (not part of this run's samples).
     measured_periods : int
         Periods averaged for this report.
     control_band_hz : tuple of float
@@ -154,6 +167,7 @@ class ControlAccuracy:
     tolerance_db: np.ndarray
     iterations: int
     pretest_s: float
+    pretest_reused: bool
     measured_periods: int
     control_band_hz: tuple[float, float]
 
@@ -171,6 +185,7 @@ class ControlAccuracy:
                            for i, d in enumerate(self.directions)},
             "iterations": self.iterations,
             "pretest_s": self.pretest_s,
+            "pretest_reused": self.pretest_reused,
             "measured_periods": self.measured_periods,
             "control_band_hz": list(self.control_band_hz),
             "within_tolerance": self.within_tolerance,
@@ -209,10 +224,14 @@ class Controller:
         Sample rate of drive and accelerometers [Hz]; must be the program grid's.
     casing_from_legs : ndarray, shape (6, 6)
         Static matrix R: casing accelerations at the meter origin from the six leg accelerometers (Eq. 30).
+    pretest : PretestResult, optional
+        A pre-test measured earlier on the same set-up (``Controller.pretest_result`` of a previous run):
+        the run then starts with its ramp at sample 0, as a lab reuses its system identification for the
+        next test levels. Its lines must cover the program's.
     """
 
     def __init__(self, program: MultisineProgram, params: ControllerParams, fs_hz: float,
-                 casing_from_legs: np.ndarray) -> None:
+                 casing_from_legs: np.ndarray, pretest: PretestResult | None = None) -> None:
         if not isinstance(program, MultisineProgram):
             raise ValueError(f"program must be a MultisineProgram, got {type(program).__name__}")
         if not np.isclose(fs_hz, program.grid.fs_hz, rtol=1e-12, atol=0):
@@ -226,7 +245,16 @@ class Controller:
         self._bins = grid.bins
         self._lead = int(round(params.lead_s * fs_hz))
         self._settle = int(round(params.settle_s * fs_hz))
-        self._pre = Pretest(params.pretest, fs_hz, float(grid.f_hz[0]), float(grid.f_hz[-1]))
+        if pretest is None:
+            self._pre = Pretest(params.pretest, fs_hz, float(grid.f_hz[0]), float(grid.f_hz[-1]))
+            self._n_pre, self._n_pre_period = self._pre.n_samples, self._pre.period_samples
+        else:
+            if not isinstance(pretest, PretestResult):
+                raise ValueError(f"pretest must be a PretestResult, got {type(pretest).__name__}")
+            if pretest.f_hz[0] > grid.f_hz[0] + 1e-9 or pretest.f_hz[-1] < grid.f_hz[-1] - 1e-9:
+                raise ValueError(f"the given pre-test's lines {pretest.f_hz[0]:g}-{pretest.f_hz[-1]:g} Hz do not "
+                                 f"cover the program's {grid.f_hz[0]:g}-{grid.f_hz[-1]:g} Hz")
+            self._pre, self._n_pre, self._n_pre_period = None, 0, 1
         spec = program.spec
         self._bands = Bands.on_lines(grid.f_hz, grid.f_hz[0], grid.f_hz[-1])
         self._acc_bands = Bands.on_lines(grid.f_hz, *spec.control_band_hz)
@@ -238,6 +266,7 @@ class Controller:
         self._observed = 0
         self._released = 0
         self._H: np.ndarray | None = None  # (n_lines, 6, 6)
+        self._P: np.ndarray | None = None  # (n_lines, 6, 6): the least-squares covariance in drive space
         self._drives: dict[int, np.ndarray] = {}  # change index -> drive line spectrum (n_lines, 6)
         self._waves: dict[int, np.ndarray] = {}  # change index -> one period of drive (6, N)
         self._win_i = 0
@@ -248,7 +277,11 @@ class Controller:
         self._acc_target = np.zeros((N_CHANNELS, grid.bins.size))
         self._acc_periods = 0
         self.iterations = 0
-        self.pretest_result = None
+        self.pretest_result = pretest
+        self._pretest_reused = pretest is not None
+        if pretest is not None:
+            self._H = pretest.at(grid.f_hz)
+            self._handle_events()  # the drive of the run's first change, due at sample 0
 
     # ------------------------------------------------------------------ timeline
     def _build_timeline(self) -> None:
@@ -258,7 +291,7 @@ class Controller:
         changes: list[_Change] = []
         windows: list[_Window] = []
         # a quiet gap after the pre-test: its resonant response rings down before the run's first drive
-        t = self._pre.n_samples + max(lead, settle)
+        t = self._n_pre + max(lead, settle) if self._n_pre else 0
         ramp_start = t
         levels = [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]
         control_start = None
@@ -297,7 +330,7 @@ class Controller:
             transient_periods=prog.transient_periods, measured_periods=prog.measured_periods,
         )
         # the drive of change k is computed once every sample up to its start - lead has been observed
-        self._due = [max(c.start - lead, self._pre.n_samples) for c in changes]
+        self._due = [max(c.start - lead, self._n_pre) for c in changes]
         self._next_change = 0
 
     # ------------------------------------------------------------------ drive
@@ -313,7 +346,7 @@ class Controller:
             return np.zeros((N_CHANNELS, 0))
         out = np.empty((N_CHANNELS, stop - start))
         first = self._changes[0].start
-        n_pre = self._pre.n_samples
+        n_pre = self._n_pre
         if start < n_pre:
             m = min(stop, n_pre) - start
             out[:, :m] = self._pre.drive(start, m)
@@ -370,7 +403,7 @@ class Controller:
     def _next_event(self) -> int:
         ev = [self.n_total]
         if self._pre_period < self._pre_periods_total:
-            ev.append((self._pre_period + 1) * self._pre.period_samples)
+            ev.append((self._pre_period + 1) * self._n_pre_period)
         if self._win_i < len(self._windows):
             w = self._windows[self._win_i]
             ev.append(w.start + self._n if self._observed >= w.start else w.start)
@@ -379,14 +412,19 @@ class Controller:
         return max(min(ev), self._observed + 1)
 
     @property
+    def samples_observed(self) -> int:
+        """Accelerometer samples observed so far."""
+        return self._observed
+
+    @property
     def _pre_periods_total(self) -> int:
-        return self._pre.n_samples // self._pre.period_samples
+        return self._n_pre // self._n_pre_period
 
     def _feed(self, pos: int, casing: np.ndarray) -> None:
         n = casing.shape[1]
-        if pos < self._pre.n_samples:
+        if pos < self._n_pre:
             self._pre.process(pos, casing)
-            m = min(n, self._pre.n_samples - pos)
+            m = min(n, self._n_pre - pos)
             self._pre_sq += np.sum(casing[:, :m] ** 2, axis=1)
         if self._win_i < len(self._windows):
             w = self._windows[self._win_i]
@@ -396,7 +434,7 @@ class Controller:
 
     def _handle_events(self) -> None:
         pos = self._observed
-        n_pre = self._pre.period_samples
+        n_pre = self._n_pre_period
         while self._pre_period < self._pre_periods_total and pos >= (self._pre_period + 1) * n_pre:
             rms = np.sqrt(self._pre_sq / n_pre)
             self._pre_sq[:] = 0.0
@@ -437,13 +475,25 @@ class Controller:
             self._secant_update(self._drives[w.change], y.T)
 
     def _secant_update(self, d: np.ndarray, y: np.ndarray) -> None:
-        """Per line ``H <- H + g (Y - H D) D^H / (D^H D)`` for drive d and response y (n_lines, 6)."""
+        """Per line the recursive-least-squares step for drive d and response y (n_lines, 6).
+
+        ``K = P D / (lambda + D^H P D)``, ``H <- H + (Y - H D) K^H``, ``P <- (P - K D^H P) / lambda``: with
+        ``P = p I`` and ``p |D|^2 >> lambda`` this is the secant (Broyden) step
+        ``H <- H + (Y - H D) D^H / (D^H D)``; repeated drives along the same direction are averaged with
+        weights |D|^2 (their signal-to-noise ratio), new directions are taken almost fully.
+        """
+        if self._P is None:  # the pre-test's H counts as prior_weight of the first measurement
+            dd = np.sum(np.abs(d) ** 2, axis=1)
+            p0 = np.where(dd > 0, 1.0 / (self.params.prior_weight * np.where(dd > 0, dd, 1.0)), 0.0)
+            self._P = p0[:, None, None] * np.eye(N_CHANNELS)[None]
+        lam = self.params.forgetting
+        pd = np.einsum("kij,kj->ki", self._P, d)  # P D
+        den = lam + np.einsum("ki,ki->k", np.conj(d), pd).real
+        gain = pd / den[:, None]  # K
         resid = y - np.einsum("koi,ki->ko", self._H, d)
-        dd = np.sum(np.abs(d) ** 2, axis=1)
-        ok = dd > 0
-        step = np.zeros_like(self._H)
-        step[ok] = resid[ok, :, None] * np.conj(d[ok])[:, None, :] / dd[ok, None, None]
-        self._H = self._H + self.params.secant_gain * step
+        self._H = self._H + resid[:, :, None] * np.conj(gain)[:, None, :]
+        dp = np.einsum("ki,kij->kj", np.conj(d), self._P)  # D^H P
+        self._P = (self._P - gain[:, :, None] * dp[:, None, :]) / lam
         self.iterations += 1
 
     def _check_rms(self, rms: np.ndarray, when: str) -> None:
@@ -472,7 +522,8 @@ class Controller:
             worst_band=tuple(self._acc_bands.label(b) for b in worst),
             tolerance_db=np.array([d.tolerance_db for d in spec.directions]),
             iterations=self.iterations,
-            pretest_s=self._pre.n_samples / self.fs_hz,
+            pretest_s=self.pretest_result.duration_s,
+            pretest_reused=self._pretest_reused,
             measured_periods=self._acc_periods,
             control_band_hz=spec.control_band_hz,
         )
