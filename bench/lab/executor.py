@@ -128,7 +128,10 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
     crest = replies["controller"].get("crest_factor")
     times = StageTimes(excitation_platform=status["platform"]["stage_s"], meter=status["meter"]["stage_s"],
                        estimator=status["estimator"]["stage_s"], controller=status["controller"]["stage_s"])
-    return RunResult(spec, result, setup.duration_s, n_total, None if crest is None else np.asarray(crest), times)
+    ctl = status["controller"]
+    control = None if ctl.get("accuracy") is None else {"schedule": ctl.get("schedule"), "accuracy": ctl["accuracy"]}
+    return RunResult(spec, result, setup.duration_s, n_total, None if crest is None else np.asarray(crest), times,
+                     control)
 
 
 def watch(client: BenchClient, run_id: str, n_total: int, progress: Progress | None) -> dict[str, Any]:

@@ -197,6 +197,31 @@ def reproduce(cfg: Mapping[str, Any], out_dir: Path, duration_s: float | None = 
     return outcome
 
 
+def control_markdown(results: Mapping[str, RunResult], fs_hz: float) -> list[str]:
+    """The report's section on the controlled runs: schedule and the accuracy the controller measured."""
+    lines: list[str] = []
+    for name, r in results.items():
+        if r.control is None:
+            continue
+        acc, sch = r.control["accuracy"], r.control["schedule"]
+        if not lines:
+            lines += ["## Shaker control", "",
+                      "The controlled runs' drive comes from the controller node, which sees only its drive and "
+                      "the six leg accelerometers (casing accelerations by Eq. 30). Control error per direction "
+                      "over the measured periods, from the accelerometers: RMS over the lines of "
+                      "10 log10(measured / target line power), and the worst 1/6-octave band.", ""]
+        lines += [f"Run `{name}`: pre-test {acc['pretest_s']:g} s, measurement from "
+                  f"{sch['measurement'] / fs_hz:g} s of {sch['end'] / fs_hz:g} s, {acc['iterations']} corrections, "
+                  f"{acc['measured_periods']} measured periods, control band "
+                  f"{acc['control_band_hz'][0]:g}-{acc['control_band_hz'][1]:g} Hz, within tolerance: "
+                  f"{'yes' if acc['within_tolerance'] else 'no'}.", "",
+                  "| direction | rms_error_db | worst_band_db | worst_band | tolerance_db |", "|---|---|---|---|---|"]
+        lines += [f"| {d} | {v['rms_error_db']:.3f} | {v['worst_band_db']:+.3f} | {v['worst_band']} | "
+                  f"{v['tolerance_db']:g} |" for d, v in acc["directions"].items()]
+        lines.append("")
+    return lines
+
+
 def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
     """The campaign report: what ran, the tables, the figures, the readings chosen."""
     t1, t2 = outcome.table1, outcome.table2
@@ -237,6 +262,7 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         "![Stabilisation diagram](stabilisation_diagram.png)",
         "Data: `stabilisation_diagram.csv`",
         "",
+        *control_markdown(outcome.results, setup.fs_hz),
         "## Table 2: RMS phase error",
         "",
         "`measured_rms_rad` is the RMS of the instrument's Delta-phi; `model_rms_rad` is Eq. 29 with the nominal "

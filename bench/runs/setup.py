@@ -150,6 +150,9 @@ class RunResult:
     n_samples: int
     crest_factor: np.ndarray | None
     times: StageTimes = field(default_factory=StageTimes)
+    control: Mapping[str, Any] | None = None
+    """The controller's report of a controlled run: its ``schedule`` [samples] and the ``accuracy`` it
+    measured from the accelerometers (:meth:`vibration_control.ControlAccuracy.as_dict`); None open loop."""
 
 
 @dataclass(frozen=True)

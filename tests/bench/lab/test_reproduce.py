@@ -39,6 +39,10 @@ def test_writes_tables_figures_report_config_and_recording(outcome):
     assert (out / "stabilisation_diagram.png").exists() and (out / "stabilisation_diagram.csv").exists()
     sets = pyuff.UFF(str(out / "broadband_frf.uff")).read_sets()
     assert len(sets) == 24 and sets[0]["func_type"] == 4 and sets[0]["x"].size == 308
+    # The controlled broadband run's accuracy, as the controller measured it, with its schedule.
+    report = (out / "report.md").read_text()
+    assert "## Shaker control" in report and "Run `broadband`: pre-test 9 s, measurement from 12 s of 21 s" in report
+    assert report.count("| theta_z | ") == 1
 
 
 def test_table_schemas(outcome):

@@ -23,6 +23,8 @@ def test_broadband_frf_through_nodes_equals_in_process():
     local = run_in_process(setup, spec)
     assert nodes.duration_s == local.duration_s == CONTROLLED_BROADBAND_S and nodes.n_samples == 504000
     assert_same_result(nodes, local)
+    assert nodes.control == local.control and nodes.control["accuracy"]["within_tolerance"]
+    assert nodes.control["schedule"]["measurement"] == 288000  # 9 s pre-test, 0.5 s gap, 2 x 1.25 s updates
     a, b = nodes.estimate.frf, local.estimate.frf
     for name in ("f_hz", "H", "sigma_noise", "u_rms", "condition"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
