@@ -226,6 +226,84 @@ class Table2Params:
             raise ValueError(f"seed_stride must be a non-negative integer, got {self.seed_stride!r}")
 
 
+TABLE2_PROGRAMS = ("open_loop", "controlled")
+
+
+@documented
+@dataclass(frozen=True)
+class Table2Translation(DirectionSpec):
+    """Shape of a translation's target PSD in a controlled Table 2 run; each experiment scales it to its
+    RMS (``[experiments.table2]``); levels are relative."""
+
+    frequencies_hz: tuple = param([1.0, 20.0, 200.0, 550.0], "Hz", "Breakpoint frequencies of the PSD shape.")
+    levels: tuple = param([0.05, 1.0, 1.0, 0.25], "-", "Relative PSD at the breakpoints (log-log between them).")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(
+        1.0, "m/s^2", "The run stops when the measured RMS exceeds this (6x experiment 5's a_z; the pre-test's "
+        "own level must stay below it).",
+    )
+
+
+@documented
+@dataclass(frozen=True)
+class Table2Rotation(Table2Translation):
+    """Shape of a rotation's target PSD in a controlled Table 2 run (levels relative)."""
+
+    rms_limit: float = param(5.0, "rad/s^2", "The run stops when the measured RMS exceeds this.")
+
+
+@documented
+@dataclass(frozen=True)
+class Table2ControlSpec(ControlSpec):
+    """Shape of the controlled Table 2 runs' test specification (casing accelerations at the meter origin)."""
+
+    x: DirectionSpec = table(Table2Translation, "a_x.")
+    y: DirectionSpec = table(Table2Translation, "a_y.")
+    z: DirectionSpec = table(Table2Translation, "a_z.")
+    theta_x: DirectionSpec = table(Table2Rotation, "alpha_Rx.")
+    theta_y: DirectionSpec = table(Table2Rotation, "alpha_Ry.")
+    theta_z: DirectionSpec = table(Table2Rotation, "alpha_Rz.")
+    control_band_hz: tuple = param([5.0, 500.0], "Hz", "Band of the reported control error (issue 9: 5-500 Hz).")
+
+
+@documented
+@dataclass(frozen=True)
+class Table2ControlParams:
+    """The Table 2 runs under the closed-loop controller (``program = "controlled"``): a random-phase
+    multi-sine in casing space on a line grid, held for whole periods once converged, each experiment's
+    PSDs the ``spec`` shapes scaled to its casing RMS targets of ``[experiments.table2]`` (the RMS limits
+    are absolute, the same for every experiment). The default
+    keeps Table 2's open-loop excitation of ``[experiments.table2] excitation`` until Table 2's designed
+    line grid (with at least three lines in the Coriolis mode's half-power band) drives this one."""
+
+    program: str = param(
+        "open_loop", "",
+        '"open_loop": the excitation of [experiments.table2] (force commands through the controller\'s static '
+        'output transformation); "controlled": the closed-loop controller ([controller]) reaches `spec`.',
+    )
+    line_spacing_hz: float = param(0.5, "Hz", "Line spacing of the controlled multi-sine (period 1 / spacing).")
+    f_min_hz: float = param(1.0, "Hz", "Lowest line (Section 4.3: 1 Hz).")
+    f_max_hz: float = param(550.0, "Hz", "Highest line (Section 4.3: 550 Hz).")
+    measured_periods: int = param(4, "-", "Whole periods recorded once the controller has converged.")
+    spec: ControlSpec = table(Table2ControlSpec, "PSD shapes, tolerance and abort bands, RMS limit factors.")
+
+    def __post_init__(self) -> None:
+        if self.program not in TABLE2_PROGRAMS:
+            raise ValueError(f"program must be one of {TABLE2_PROGRAMS}, got {self.program!r}")
+        for name in ("line_spacing_hz", "f_min_hz", "f_max_hz"):
+            _levels(name, [getattr(self, name)])
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.f_max_hz <= self.f_min_hz:
+            raise ValueError(f"f_max_hz ({self.f_max_hz}) must exceed f_min_hz ({self.f_min_hz})")
+        m = self.measured_periods
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise ValueError(f"measured_periods must be an integer >= 1, got {m!r}")
+        if not isinstance(self.spec, ControlSpec):
+            raise ValueError(f"spec must be a ControlSpec, got {type(self.spec).__name__}")
+
+
 @documented
 @dataclass(frozen=True)
 class ExperimentsParams:
@@ -251,6 +329,7 @@ class ExperimentsParams:
     single_direction: SingleDirectionParams = table(SingleDirectionParams)
     broadband: BroadbandParams = table(BroadbandParams)
     table2: Table2Params = table(Table2Params)
+    table2_control: Table2ControlParams = table(Table2ControlParams)
 
     def __post_init__(self) -> None:
         for name in ("fs_hz", "duration_s"):

@@ -28,7 +28,7 @@ from bench.runs.broadband import broadband_plan
 from bench.runs.setup import Excitation, LabSetup, RunSpec, force_source, run_setup
 from stewart.accelerometers import CasingReconstructor
 from stewart.linear import force_to_current
-from vibration_control import Controller, LineGrid, broadband_program
+from vibration_control import ControlSpec, Controller, DirectionSpec, LineGrid, broadband_program, table2_program
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ class OpenLoopProgram:
 def run_program(setup: LabSetup, spec: RunSpec, n_total: int, lead: int) -> OpenLoopProgram:
     """The program of run ``spec`` of ``n_total`` samples, streaming ``lead`` samples ahead."""
     if controlled(setup, spec):
-        ctl = broadband_controller(setup, spec)
+        ctl = run_controller(setup, spec)
         if ctl.n_total != n_total:
             raise ValueError(f"the run has {n_total} samples but the controller's schedule {ctl.n_total}")
         return ClosedLoopProgram(ctl)
@@ -124,7 +124,39 @@ def run_program(setup: LabSetup, spec: RunSpec, n_total: int, lead: int) -> Open
 
 def controlled(setup: LabSetup, spec: RunSpec) -> bool:
     """Whether run ``spec`` is played by the closed-loop controller."""
+    if spec.excitation is Excitation.CONTROLLED:
+        return True
     return spec.excitation is Excitation.PERIODIC and setup.experiments.broadband.program == "controlled"
+
+
+def run_controller(setup: LabSetup, spec: RunSpec) -> Controller:
+    """The closed-loop controller of a controlled run (broadband or Table 2)."""
+    if spec.excitation is Excitation.CONTROLLED:
+        return table2_controller(setup, spec)
+    return broadband_controller(setup, spec)
+
+
+def table2_spec(shape: ControlSpec, grid: LineGrid, casing_rms: np.ndarray) -> ControlSpec:
+    """The test specification of one Table 2 experiment: each direction's PSD shape scaled so that its
+    mean square over ``grid``'s lines is ``casing_rms[d]^2``; bands and RMS limits as in the shape."""
+    dirs = []
+    for d, rms in zip(shape.directions, np.asarray(casing_rms, dtype=float), strict=True):
+        power = float(np.sum(d.psd(grid.f_hz)) * grid.df_hz)
+        if power <= 0:
+            raise ValueError("the Table 2 PSD shape has no power on the line grid")
+        g = rms**2 / power
+        dirs.append(DirectionSpec(frequencies_hz=d.frequencies_hz, levels=[g * v for v in d.levels],
+                                  tolerance_db=d.tolerance_db, abort_db=d.abort_db, rms_limit=d.rms_limit))
+    return ControlSpec(*dirs, control_band_hz=shape.control_band_hz)
+
+
+def table2_controller(setup: LabSetup, spec: RunSpec) -> Controller:
+    """The closed-loop controller of a controlled Table 2 run: one random-phase realisation (the run's
+    seed) to its experiment's casing targets, held ``measured_periods`` whole periods."""
+    tc = setup.experiments.table2_control
+    grid = LineGrid.spanning(setup.fs_hz, tc.line_spacing_hz, tc.f_min_hz, tc.f_max_hz)
+    program = table2_program(table2_spec(tc.spec, grid, spec.casing_rms), grid, tc.measured_periods, spec.seed)
+    return Controller(program, setup.controller, setup.fs_hz, CasingReconstructor(setup.platform).matrix)
 
 
 def broadband_controller(setup: LabSetup, spec: RunSpec) -> Controller:
@@ -168,7 +200,7 @@ def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
     sample of the measurement segment the estimator analyses (``spec.analysis_start``)."""
     if not controlled(setup, spec):
         return run_setup(setup, spec), spec
-    ctl = broadband_controller(setup, spec)
+    ctl = run_controller(setup, spec)
     return (replace(setup, duration_s=ctl.n_total / setup.fs_hz),
             replace(spec, analysis_start=int(ctl.schedule.measurement)))
 

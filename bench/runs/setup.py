@@ -60,7 +60,11 @@ class Excitation(enum.StrEnum):
     RANDOM = "random"
     MULTISINE = "multisine"
     PERIODIC = "periodic"
-    """The broadband run's orthogonal periodic multi-sine in force space ([experiments.broadband])."""
+    """The broadband run's orthogonal periodic multi-sine ([experiments.broadband]): in casing space under
+    the controller, or in force space open loop."""
+    CONTROLLED = "controlled"
+    """A multi-sine in casing space reached by the closed-loop controller, to ``casing_rms``
+    ([experiments.table2_control])."""
 
 
 @dataclass(frozen=True)
@@ -121,8 +125,8 @@ class RunSpec:
             object.__setattr__(self, name, arr)
         if self.excitation in (Excitation.RANDOM, Excitation.PERIODIC) and self.force_rms is None:
             raise ValueError(f"spec.force_rms is needed for a {self.excitation.value} excitation")
-        if self.excitation is Excitation.MULTISINE and self.casing_rms is None:
-            raise ValueError("spec.casing_rms is needed for a multi-sine excitation")
+        if self.excitation in (Excitation.MULTISINE, Excitation.CONTROLLED) and self.casing_rms is None:
+            raise ValueError(f"spec.casing_rms is needed for a {self.excitation.value} excitation")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
             raise ValueError(f"spec.seed must be an integer >= 0, got {self.seed!r}")
         a = self.analysis_start
@@ -242,7 +246,8 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
     runs.append(RunSpec("broadband", RunKind.BROADBAND, bb.drive_on, Excitation.PERIODIC, np.asarray(bb.force_rms),
                         None, bb.seed))
     t2 = ex.table2
-    excitation = Excitation(t2.excitation)
+    # Controlled: the targets are casing RMS values, the controller finds the drive (no platform model).
+    excitation = Excitation.CONTROLLED if ex.table2_control.program == "controlled" else Excitation(t2.excitation)
     gains = casing_variance_gains(setup.platform, rnd, setup.fs_hz) if excitation is Excitation.RANDOM else None
     for k, (az, ay) in enumerate(zip(t2.a_z_rms_m_s2, t2.a_y_rms_m_s2, strict=True)):
         rot = t2.rotation_per_a_y_per_m * ay
@@ -265,6 +270,8 @@ def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
 
 def force_source(setup: LabSetup, spec: RunSpec):
     """The force generator of a run and the multi-sine's crest factor (None for random)."""
+    if spec.excitation is Excitation.CONTROLLED:
+        raise ValueError(f"run {spec.name} is controlled: its drive comes from the controller, not a force source")
     if spec.excitation is Excitation.PERIODIC:
         ms = PeriodicForces(replace(setup.experiments.broadband, force_rms=tuple(spec.force_rms), seed=spec.seed),
                             setup.fs_hz)
