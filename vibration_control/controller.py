@@ -13,8 +13,9 @@ samples arrive):
    platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
    its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
    a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair;
-   it runs as recursive least squares (forgetting factor lambda), so repeated drives in one direction
-   average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
+   it runs as recursive least squares (forgetting factor lambda) started from the pre-test's own
+   least-squares covariance, so measurements are weighted by their signal-to-noise ratio against the
+   pre-test's and repeated drives in one direction average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
    the period's last sample: the
    fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
    matters. One update costs settle + N + lead samples;
@@ -25,7 +26,8 @@ samples arrive):
    measured periods (periodic data for the estimator). Every measured period is still monitored.
 
 Abort: after every measured period the per-direction 1/6-octave band levels of Y are compared with the
-target of the current level (abort band ``abort_db``) and the window's RMS with ``rms_limit``; a crossing
+target of the current level (abort band ``abort_db``; bands whose target lies below the noise floor the
+pre-test measured are skipped, ``min_snr_db``) and the window's RMS with ``rms_limit``; a crossing
 raises :class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for
 the RMS limit). The drive after the last sample of the program is not produced.
 
@@ -75,14 +77,15 @@ class ControllerParams:
     )
     updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
     control_updates: int = param(2, "-", "Corrections at the full level before the program's realisations start.")
-    prior_weight: float = param(
-        0.01, "-", "Weight of the pre-test's H against one measured period, along the drive first applied at "
-        "each line: small, so the first correction takes the measurement almost fully (a secant step).",
-    )
     forgetting: float = param(
         0.9, "-", "Forgetting factor lambda of the recursive least squares, in (0, 1]: measurements older by "
         "m updates weigh lambda^m (a memory of about 1 / (1 - lambda) = 10 updates), so the estimate still "
         "follows a slowly changing shaker while it averages the accelerometer noise.",
+    )
+    min_snr_db: float = param(
+        0.0, "dB", "A 1/6-octave band whose target lies more than this below the noise floor measured in the "
+        "pre-test is not checked against the abort band: there the DAQ's noise, not the shaker, sets the "
+        "level (e.g. the first ramp level of a test near the noise floor).",
     )
 
     def __post_init__(self) -> None:
@@ -103,10 +106,12 @@ class ControllerParams:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        for name in ("prior_weight", "forgetting"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
-                raise ValueError(f"{name} must be in (0, 1], got {v!r}")
+        v = self.forgetting
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 1:
+            raise ValueError(f"forgetting must be in (0, 1], got {v!r}")
+        v = self.min_snr_db
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"min_snr_db must be a finite number, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -279,8 +284,9 @@ class Controller:
         self.iterations = 0
         self.pretest_result = pretest
         self._pretest_reused = pretest is not None
+        self._noise_power = None  # (6, n_lines): expected noise power per line of one measured period
         if pretest is not None:
-            self._H = pretest.at(grid.f_hz)
+            self._start_from(pretest)
             self._handle_events()  # the drive of the run's first change, due at sample 0
 
     # ------------------------------------------------------------------ timeline
@@ -442,13 +448,25 @@ class Controller:
             self._check_rms(rms, "the pre-test")
             if self._pre_period == self._pre_periods_total:
                 self.pretest_result = self._pre.result()
-                self._H = self.pretest_result.at(self.program.grid.f_hz)
+                self._start_from(self.pretest_result)
         while self._win_i < len(self._windows) and pos >= self._windows[self._win_i].start + self._n:
             self._end_window(self._windows[self._win_i])
             self._win_i += 1
         while self._next_change < len(self._changes) and pos >= self._due[self._next_change]:
             self._compute_change(self._next_change)
             self._next_change += 1
+
+    def _start_from(self, pre: PretestResult) -> None:
+        """H, its least-squares covariance and the noise floor at the run's lines, from the pre-test."""
+        grid = self.program.grid
+        self._H = pre.at(grid.f_hz)
+        info = pre.information(grid.f_hz, grid.period_s)
+        self._P = (1.0 / info)[:, None, None] * np.eye(N_CHANNELS)[None]
+        self._noise_power = 2.0 * pre.noise_psd(grid.f_hz) * grid.df_hz
+        band_noise = self._bands.sums(self._noise_power)
+        band_target = self._bands.sums(self.program.target_power)
+        with np.errstate(divide="ignore"):
+            self._band_snr_db = 10.0 * np.log10(band_target / band_noise)  # at full level
 
     def _end_window(self, w: _Window) -> None:
         """Measure the period just completed, check the abort limits, update H, accumulate the accuracy."""
@@ -460,7 +478,8 @@ class Controller:
         target_power = self.program.target_power * 10.0 ** (c.level_db / 10.0)
         self._check_rms(np.sqrt(np.mean(self._buf**2, axis=1)), f"at {c.level_db:+.0f} dB")
         err = self._bands.error_db(power, target_power)  # (6, n_bands)
-        bad = np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None]
+        checked = self._band_snr_db + c.level_db >= -self.params.min_snr_db
+        bad = checked & (np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None])
         if bad.any():
             i, b = np.argwhere(bad)[0]
             raise ControlAbort(
@@ -477,15 +496,13 @@ class Controller:
     def _secant_update(self, d: np.ndarray, y: np.ndarray) -> None:
         """Per line the recursive-least-squares step for drive d and response y (n_lines, 6).
 
-        ``K = P D / (lambda + D^H P D)``, ``H <- H + (Y - H D) K^H``, ``P <- (P - K D^H P) / lambda``: with
-        ``P = p I`` and ``p |D|^2 >> lambda`` this is the secant (Broyden) step
-        ``H <- H + (Y - H D) D^H / (D^H D)``; repeated drives along the same direction are averaged with
-        weights |D|^2 (their signal-to-noise ratio), new directions are taken almost fully.
+        ``K = P D / (lambda + D^H P D)``, ``H <- H + (Y - H D) K^H``, ``P <- (P - K D^H P) / lambda``, P in
+        units of one measured period's noise, starting from the pre-test's covariance
+        (:meth:`PretestResult.information`). With ``D^H P D >> lambda`` (a drive far above the pre-test's
+        level, or a new direction) this is the secant (Broyden) step ``H <- H + (Y - H D) D^H / (D^H D)``;
+        a drive near the noise floor changes H little, and repeated drives along one direction are
+        averaged with weights |D|^2 (their signal-to-noise ratio).
         """
-        if self._P is None:  # the pre-test's H counts as prior_weight of the first measurement
-            dd = np.sum(np.abs(d) ** 2, axis=1)
-            p0 = np.where(dd > 0, 1.0 / (self.params.prior_weight * np.where(dd > 0, dd, 1.0)), 0.0)
-            self._P = p0[:, None, None] * np.eye(N_CHANNELS)[None]
         lam = self.params.forgetting
         pd = np.einsum("kij,kj->ki", self._P, d)  # P D
         den = lam + np.einsum("ki,ki->k", np.conj(d), pd).real

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft
 from scipy.interpolate import CubicSpline
+from scipy.ndimage import uniform_filter1d
 
 from estimator.multisine import orthogonal_phases
 from estimator.periodic_frf import PeriodicFrfEstimator, PeriodicFrfParams
@@ -82,17 +83,51 @@ class PretestResult:
         Standard deviation of H from the period scatter, the same units.
     duration_s : float
         Length of the pre-test [s].
+    drive_amplitude : ndarray, shape (n_lines,)
+        Peak amplitude of each pre-test line on every drive channel [A].
+    periods : int
+        Periods averaged per realisation.
+    period_s : float
+        Pre-test period [s] (the line spacing is its inverse).
     """
 
     f_hz: np.ndarray
     H: np.ndarray
     sigma_noise: np.ndarray
     duration_s: float
+    drive_amplitude: np.ndarray
+    periods: int
+    period_s: float
 
     @property
     def relative_noise(self) -> np.ndarray:
         """Noise of H relative to its size per line, ``||sigma||_F / ||H||_F`` (n_lines,) [-]."""
         return np.linalg.norm(self.sigma_noise, axis=(1, 2)) / np.linalg.norm(self.H, axis=(1, 2))
+
+    def noise_psd(self, f_hz: np.ndarray) -> np.ndarray:
+        """The casing accelerations' noise as a one-sided PSD (6, n) at ``f_hz`` [unit^2/Hz], measured.
+
+        From the period scatter: with six orthogonal realisations of line amplitude a, ``var H[o, i] =
+        sigma_c,o^2 / (6 P a^2)`` for a single period's line noise ``sigma_c,o^2 = E|c_o|^2``, and by the line
+        convention of :mod:`vibration_control.spec` ``sigma_c^2 = 2 S df``. Averaged over the inputs and
+        over +-10 neighbouring lines (a per-line estimate has few degrees of freedom), held beyond the ends.
+        """
+        var_c = N_CHANNELS * self.periods * self.drive_amplitude**2 * np.mean(self.sigma_noise**2, axis=2).T
+        smooth = uniform_filter1d(var_c, size=21, axis=1, mode="nearest")
+        s = smooth * self.period_s / 2.0  # S = sigma_c^2 / (2 df), df = 1 / period
+        f = np.clip(np.asarray(f_hz, dtype=float), self.f_hz[0], self.f_hz[-1])
+        return np.array([np.interp(f, self.f_hz, row) for row in s])
+
+    def information(self, f_hz: np.ndarray, period_s: float) -> np.ndarray:
+        """How many measured periods of ``period_s`` the pre-test's H is worth, per unit drive (n,) [1/A^2].
+
+        The least-squares covariance of a row of H is ``sigma_c^2 / (6 P a^2) I`` (orthogonal realisations,
+        pre-test period T_p), and a run's period T sees the white noise ``sigma_c^2 T_p / T``: in units of
+        the run's measurement noise the pre-test is worth ``6 P a^2 T_p / T`` per direction of drive.
+        """
+        f = np.clip(np.asarray(f_hz, dtype=float), self.f_hz[0], self.f_hz[-1])
+        a2 = np.exp(np.interp(f, self.f_hz, np.log(self.drive_amplitude**2)))
+        return N_CHANNELS * self.periods * a2 * self.period_s / period_s
 
     def at(self, f_hz: np.ndarray) -> np.ndarray:
         """H interpolated to ``f_hz`` (n, 6, 6), held constant beyond the ends.
@@ -138,6 +173,7 @@ class Pretest:
         spec[:, :, self.bins] = amp * orthogonal_phases(N_CHANNELS, self.bins.size, N_CHANNELS,
                                                         np.random.default_rng(params.seed))
         self._waves = fft.irfft(spec * (n / 2.0), n=n, axis=-1)  # (6 realisations, 6 channels, N) [A]
+        self._amp = amp
         self._block = params.transient_periods + params.periods
         self.n_samples = N_CHANNELS * self._block * n
         self._estimator = PeriodicFrfEstimator(params.frf_params, self.fs_hz, n, self.bins, N_CHANNELS,
@@ -166,4 +202,7 @@ class Pretest:
             H=np.transpose(frf.H, (2, 0, 1)),
             sigma_noise=np.transpose(frf.sigma_noise, (2, 0, 1)),
             duration_s=self.n_samples / self.fs_hz,
+            drive_amplitude=self._amp.copy(),
+            periods=self.params.periods,
+            period_s=self.period_samples / self.fs_hz,
         )

@@ -154,9 +154,10 @@ def _random_h(rng, n):
 def test_first_update_is_the_secant_step_and_later_ones_average_along_a_direction():
     rng = np.random.default_rng(0)
     prog = table2_program(shaker_spec(), GRID, measured_periods=1, seed=2)
-    ctl = Controller(prog, ControllerParams(prior_weight=1e-9, forgetting=1.0), FS, np.eye(6))
+    ctl = Controller(prog, ControllerParams(forgetting=1.0), FS, np.eye(6))
     n = GRID.bins.size
     ctl._H = _random_h(rng, n)
+    ctl._P = 1e9 * np.broadcast_to(np.eye(6), (n, 6, 6))  # a prior worth 1e-9 of one measured period
     h_true = ctl._H + 0.1 * _random_h(rng, n)
     d = rng.standard_normal((n, 6)) + 1j * rng.standard_normal((n, 6))
     y = np.einsum("koi,ki->ko", h_true, d)

@@ -1,6 +1,7 @@
 """The pre-test measures the drive-to-casing FRF of the platform it is connected to, within its noise."""
 
 import numpy as np
+import pytest
 
 from stewart.linear import frequency_response
 from tests.vibration_control.harness import Plant, scaled_platform
@@ -49,3 +50,18 @@ def test_interpolation_is_exact_at_the_pretest_lines_and_close_between():
     rel = np.linalg.norm(res.at(f_fine) - h_fine, axis=(1, 2)) / np.linalg.norm(h_fine, axis=(1, 2))
     # through H^-1 (smooth): 0.1 %, noise-limited; a spline through H itself is 6 % off at the resonances
     assert np.max(rel) < 0.005, np.max(rel)
+
+
+def test_pretest_measures_the_casing_noise_floor_and_its_own_information():
+    res, _ = _run_pretest(1.0, 1.0)
+    p = scaled_platform(seed=11)
+    r = Plant(p, FS).casing_matrix
+    # truth: white leg noise (ASD 3e-6 m/s^2/sqrt(Hz)) through the static reconstruction (quantisation is ~1 %)
+    truth = np.diag(r @ r.T) * p.accelerometer.noise_asd_m_s2_rthz**2
+    f = np.linspace(5.0, 500.0, 50)
+    measured = res.noise_psd(f)
+    np.testing.assert_allclose(np.median(measured, axis=1), truth, rtol=0.15)
+    # the information of the pre-test per unit drive: 6 realisations x P periods x a^2, per run period
+    info = res.information(np.array([100.0]), period_s=20.0)
+    a = PretestParams().line_amplitude
+    assert info[0] == pytest.approx(6 * 2 * a**2 * 2.0 / 20.0, rel=1e-9)
