@@ -104,6 +104,12 @@ def run_command(ctx: click.Context, experiment: str, config_path: Path | None, d
                "welch_averages": est.spectrum.n_averages, "delta_phi_rms_rad": est.delta_phi_rms_rad,
                "delta_phi_mean_rad": est.delta_phi_mean_rad, "drive_frequency_hz": est.drive_frequency_hz,
                "drive_amplitude_m": est.drive_amplitude_m}
+    if result.control is not None:  # what the controller measured: worst direction's errors
+        acc = result.control["accuracy"]
+        summary["control_rms_error_db"] = max(v["rms_error_db"] for v in acc["directions"].values())
+        summary["control_worst_band_db"] = max((v["worst_band_db"] for v in acc["directions"].values()), key=abs)
+        summary["control_iterations"] = acc["iterations"]
+        summary["control_pretest_s"] = acc["pretest_s"]
     if as_json:
         click.echo(json.dumps({k: (None if isinstance(v, float) and v != v else v) for k, v in summary.items()}))
     else:

@@ -67,6 +67,7 @@ def test_run_rrd_holds_signals_and_spectra(outcome, tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))  # no Rerun analytics files in the user's home
     out, _ = outcome
     paths = {c.entity_path for c in rc.RrdReader(out / "run.rrd").stream().to_chunks()}
-    for entity in ("/signals/legs", "/signals/casing/linear", "/signals/meter/sensors", "/signals/meter/phase",
+    for entity in ("/signals/controller/drive", "/signals/legs", "/signals/casing/linear", "/signals/meter/sensors",
+                   "/signals/meter/phase",
                    "/spectra/psd/casing/estimate", "/spectra/tf/y_cor_a_y/model", "/bench/events"):
         assert entity in paths, (entity, sorted(paths))

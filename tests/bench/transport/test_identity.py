@@ -216,6 +216,10 @@ def test_the_executor_refuses_a_reply_from_a_foreign_session(default_bench):
     with pytest.raises(Exception, match="foreign session"):
         ex.check_replier("meter", FakeReply(), "command 'start_run' on node 'meter'")
     assert json.loads(json.dumps(ex.launcher.zids))["meter"]  # every node has an id
+    # The controller too: its own identity, and only it may put on cmfm/<bench>/controller/*.
+    acl = identity_acl(ex.bench, ex.launcher.zids)
+    assert {"id": "node-controller", "zids": [ex.launcher.zids["controller"]]} in acl["subjects"]
+    assert {"rules": ["own-controller"], "subjects": ["node-controller"]} in acl["policies"]
 
 
 def test_a_foreign_session_cannot_take_a_nodes_zenoh_id(default_bench):
