@@ -70,6 +70,11 @@ class _Heartbeats:
 NAMES = ("router", *GRAPH.node_names)
 
 
+def _pid(name: str) -> int:
+    """The fake process id of ``name`` (as :func:`_executor` numbers them)."""
+    return 100 + NAMES.index(name)
+
+
 def _executor(*, exited=None, stopped=(), gone=None, beats_age=None, launched=True):
     """A NodeExecutor (never opened) over fakes: ``exited`` name -> returncode, ``gone`` name -> seconds
     since its token went, ``beats_age`` name -> age of its last heartbeat [s] (default 0.05)."""
@@ -90,12 +95,12 @@ def test_all_well_is_no_fault():
 
 def test_killed_node_is_named_with_its_signal():
     ex = _executor(exited={"meter": -signal.SIGKILL}, gone={"meter": 0.01})
-    assert ex.fault() == ("meter", "killed", "node meter killed by SIGKILL (process 102)")
+    assert ex.fault() == ("meter", "killed", f"node meter killed by SIGKILL (process {_pid('meter')})")
 
 
 def test_node_that_exited_is_named_with_its_status():
     assert _executor(exited={"platform": 3}).fault() == ("platform", "killed", "node platform exited with status 3 "
-                                                                               "(process 101)")
+                                                                               f"(process {_pid('platform')})")
 
 
 def test_stopped_node_is_hung_after_the_heartbeat_timeout():
@@ -104,13 +109,13 @@ def test_stopped_node_is_hung_after_the_heartbeat_timeout():
     assert _executor(beats_age={"estimator": SILENT_AFTER_S + 0.5}).fault()[:2] == ("estimator", "hung")
     node, cause, what = _executor(beats_age={"estimator": 1.3}, stopped={"estimator"}).fault()
     assert (node, cause) == ("estimator", "hung") and what == "node estimator hung: no heartbeat for 1.3 s " \
-                                                              "(process 103 is stopped)"
+                                                              f"(process {_pid('estimator')} is stopped)"
 
 
 def test_token_gone_with_the_process_running_is_a_lost_link_once_settled():
     assert _executor(gone={"meter": 0.05}).fault() is None  # exit or router may still show
     assert _executor(gone={"meter": 0.5}).fault() == ("meter", "link lost", "node meter lost its link to the "
-                                                                            "router (process 102 still running)")
+                                                                            f"router (process {_pid('meter')} still running)")
 
 
 def test_router_killed_is_named_not_the_nodes_that_went_with_it():

@@ -9,7 +9,7 @@ import rerun.chunk as rc
 from bench.config import load_config, merge
 from bench.lab.reproduce import reproduce
 
-from tests.bench.short_schedules import BROADBAND_9S, QUICK_CONTROLLER
+from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
 
 SHORT = {"experiments": {"discard_s": 0.5, "broadband": BROADBAND_9S}, "controller": QUICK_CONTROLLER,
          "analysis": {"transmissibility": {"n_points": 2000}}}
@@ -54,7 +54,7 @@ def test_table_schemas(outcome):
                 "experiment_hz", "experiment_std_hz", "experiment_damping_ratio", "experiment_damping_std",
                 "participation", "reason", "as_built_hz", "as_built_damping_ratio"} <= set(m)
         assert m["identified"] == (m["reason"] is None) == (m["experiment_hz"] is not None)
-    assert t1["frf"]["run_length_s"] == 9.0
+    assert t1["frf"]["run_length_s"] == CONTROLLED_BROADBAND_S  # the controller's pre-test, ramp, then 9 s
     t2 = json.loads((out / "table2.json").read_text())
     assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5]
     for e in t2["experiments"]:
