@@ -1,12 +1,14 @@
 """The linear platform simulator: exact ZOH, block-size invariance, frequency responses."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import signal
 
 from bench.config import build, load_config
 from stewart import geometry as g
-from stewart.linear import LinearPlatform, frequency_response, state_space
+from stewart.linear import LinearPlatform, current_to_force_command, force_to_current, frequency_response, state_space
 from stewart.params import PlatformParams
 
 FS = 24000.0
@@ -169,3 +171,19 @@ def test_bad_sample_rate(params):
         LinearPlatform(params, -1.0)
     with pytest.raises(ValueError, match="Nyquist"):
         frequency_response(params, np.array([2000.0]), fs_hz=2400.0)
+
+
+def test_coil_currents_drive_the_legs_with_gain_times_current(params):
+    """The hardware's input: coil current commands i (6, n) [A]; each coil pushes gain * i along its leg."""
+    ideal = dataclasses.replace(params, coil=dataclasses.replace(params.coil, time_constant_s=0.0))
+    rng = np.random.default_rng(5)
+    i = 0.1 * rng.standard_normal((6, 480))
+    block = LinearPlatform(ideal, FS).process_currents(i)
+    np.testing.assert_allclose(block.coil_force, ideal.coil.gain_n_per_a * i, rtol=1e-12, atol=1e-12)
+    # The same motion as the Cartesian command whose currents these are (the static output transformation).
+    f_cmd = current_to_force_command(ideal) @ i
+    np.testing.assert_allclose(force_to_current(ideal) @ f_cmd, i, rtol=1e-12, atol=1e-15)
+    ref = LinearPlatform(ideal, FS).process(f_cmd)
+    np.testing.assert_array_equal(block.casing_acceleration, ref.casing_acceleration)
+    with pytest.raises(ValueError, match=r"current_cmd must have shape \(6, n\)"):
+        LinearPlatform(ideal, FS).process_currents(np.zeros((5, 3)))

@@ -123,3 +123,17 @@ def test_out_of_plane_input_rejected(params):
 def test_make_platform_picks_backend():
     assert isinstance(make_platform(platform_params(), 2400.0), LinearPlatform)
     assert isinstance(make_platform(platform_params({"backend": "pymunk"}), 2400.0), PymunkPlanarPlatform)
+
+
+def test_coil_currents_of_an_in_plane_command_give_its_motion(params):
+    """The coils' input: the currents of an in-plane command (rounding-level out-of-plane parts) drive
+    the planar model as the command itself does."""
+    from stewart.linear import force_to_current
+
+    f = np.zeros((6, 600))
+    f[1] = 5.0 * np.sin(2 * np.pi * 30.0 * np.arange(600) / 24000.0)
+    f[3] = 0.5 * np.cos(2 * np.pi * 45.0 * np.arange(600) / 24000.0)
+    i = force_to_current(params) @ f
+    a = PymunkPlanarPlatform(params, 24000.0).process_currents(i)
+    b = PymunkPlanarPlatform(params, 24000.0).process(f)
+    np.testing.assert_allclose(a.casing_acceleration, b.casing_acceleration, rtol=1e-9, atol=1e-9)
