@@ -89,9 +89,10 @@ def main() -> None:
     print(f"pre-test {acc.pretest_s:g} s (median relative noise of H "
           f"{np.median(ctl.pretest_result.relative_noise):.2e}), secant updates {acc.iterations}, "
           f"measured periods {acc.measured_periods}, within tolerance: {acc.within_tolerance}")
-    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'worst 1/6-oct band [dB]':>24}  band")
+    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'worst 1/6-oct band [dB]':>24} {'line SNR [dB]':>14}  band")
     for i, name in enumerate(acc.directions):
-        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.worst_band_db[i]:>+24.3f}  {acc.worst_band[i]}")
+        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.worst_band_db[i]:>+24.3f} {acc.snr_db[i]:>14.1f}  "
+              f"{acc.worst_band[i]}")
     print(f"wall time {wall:.1f} s for {ctl.n_total / args.fs:.1f} s of signal")
 
 

@@ -163,6 +163,9 @@ class ControlAccuracy:
     measured_periods : int
         Periods averaged for this report.
     control_band_hz : tuple of float
+    snr_db : ndarray, shape (6,)
+        Median over the control band's lines of the target's power over the noise floor the pre-test
+        measured, per measured period [dB]: how much of the error the DAQ's noise alone explains.
     """
 
     directions: tuple[str, ...]
@@ -175,6 +178,7 @@ class ControlAccuracy:
     pretest_reused: bool
     measured_periods: int
     control_band_hz: tuple[float, float]
+    snr_db: np.ndarray
 
     @property
     def within_tolerance(self) -> bool:
@@ -186,7 +190,8 @@ class ControlAccuracy:
             "directions": {d: {"rms_error_db": float(self.rms_error_db[i]),
                                "worst_band_db": float(self.worst_band_db[i]),
                                "worst_band": self.worst_band[i],
-                               "tolerance_db": float(self.tolerance_db[i])}
+                               "tolerance_db": float(self.tolerance_db[i]),
+                               "snr_db": float(self.snr_db[i])}
                            for i, d in enumerate(self.directions)},
             "iterations": self.iterations,
             "pretest_s": self.pretest_s,
@@ -543,6 +548,7 @@ class Controller:
             pretest_reused=self._pretest_reused,
             measured_periods=self._acc_periods,
             control_band_hz=spec.control_band_hz,
+            snr_db=np.median(10.0 * np.log10(self.program.target_power[:, sel] / self._noise_power[:, sel]), axis=1),
         )
 
     def accuracy_dict(self) -> Mapping | None:
