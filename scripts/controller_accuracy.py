@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
 import numpy as np
 
@@ -75,7 +74,6 @@ def main() -> None:
     print(f"{'broadband' if args.broadband else f'table2 experiment {args.experiment}'}: {grid.bins.size} lines "
           f"{grid.f_hz[0]:.4g}-{grid.f_hz[-1]:.4g} Hz every {grid.df_hz:.4g} Hz (period {grid.period_s:g} s), "
           f"fs {args.fs:g} Hz, run {ctl.n_total / args.fs:.1f} s, schedule {ctl.schedule.as_dict()}")
-    t0 = time.perf_counter()
     pending = np.zeros((6, 0))
     while True:
         d = ctl.drive_ready()
@@ -84,7 +82,6 @@ def main() -> None:
             break
         take, pending = pending[:, :args.block], pending[:, args.block:]
         ctl.observe(daq.process(platform.process(to_force @ take).leg_acceleration).acceleration)
-    wall = time.perf_counter() - t0
     acc = ctl.accuracy()
     print(f"pre-test {acc.pretest_s:g} s (median relative noise of H "
           f"{np.median(ctl.pretest_result.relative_noise):.2e}), secant updates {acc.iterations}, "
@@ -93,7 +90,6 @@ def main() -> None:
     for i, name in enumerate(acc.directions):
         print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.worst_band_db[i]:>+24.3f} {acc.snr_db[i]:>14.1f}  "
               f"{acc.worst_band[i]}")
-    print(f"wall time {wall:.1f} s for {ctl.n_total / args.fs:.1f} s of signal")
 
 
 if __name__ == "__main__":

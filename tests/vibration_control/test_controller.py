@@ -135,6 +135,19 @@ def test_drive_is_independent_of_the_observe_block_size():
         np.testing.assert_array_equal(d, drives[0])
 
 
+def test_broadband_drive_is_independent_of_the_block_size_across_updates_and_realisations():
+    prog = broadband_program(shaker_spec(), GRID, n_realisations=6, transient_periods=3, measured_periods=2,
+                             seed=5)
+    drives = []
+    for block in (97, 240, 600):  # up to the default lead of 0.25 s
+        plant = Plant(scaled_platform(seed=3), FS)
+        ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
+        assert ctl.iterations == 10  # ramp 2, full level 2, one per realisation's transient periods
+    for d in drives[1:]:
+        np.testing.assert_array_equal(d, drives[0])
+
+
 def test_observing_samples_never_driven_is_refused():
     prog = table2_program(shaker_spec(), GRID, measured_periods=1, seed=2)
     ctl = Controller(prog, ControllerParams(), FS, np.eye(6))
