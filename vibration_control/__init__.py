@@ -6,6 +6,21 @@ accelerometers with a given static matrix, Eq. 30) reach a test specification. I
 the platform. Modules: :mod:`~vibration_control.spec` (specifications, line grids),
 :mod:`~vibration_control.pretest`, :mod:`~vibration_control.program` (what a run must reach),
 :mod:`~vibration_control.controller` (the closed loop), :mod:`~vibration_control.bands`.
+
+Use (e.g. in a controller node between the leg accelerometers and the coils' drive)::
+
+    grid = LineGrid.spanning(fs_hz, 1 / period_s, 1.0, 550.0)
+    program = table2_program(spec, grid, measured_periods=3, seed=run_seed)   # or broadband_program(...)
+    ctl = Controller(program, ControllerParams(), fs_hz, casing_from_legs)    # R of Eq. 30, 6x6
+    while not done:
+        send(ctl.drive_ready())          # (6, m) coil current commands [A], m may be 0
+        ctl.observe(legs)                # (6, n) leg accelerometers [m/s^2], any n; raises ControlAbort
+    ctl.accuracy().as_dict()             # per direction RMS line error, worst 1/6-octave band, SNR, ...
+
+``ctl.n_total`` is the run's length [samples] and ``ctl.schedule`` where its segments begin (pre-test,
+ramp, control, measurement, end; the measurement segment is what an estimator analyses). The drive runs
+``ControllerParams.lead_s`` ahead of the accelerometer samples observed; a later run on the same set-up
+may pass ``pretest=earlier.pretest_result`` and skip its pre-test.
 """
 
 from vibration_control.controller import (
