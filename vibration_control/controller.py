@@ -287,6 +287,7 @@ class Controller:
         self._acc_target = np.zeros((N_CHANNELS, grid.bins.size))
         self._acc_periods = 0
         self.iterations = 0
+        self.aborted: ControlAbort | None = None  # the abort that stopped the run, if any
         self.pretest_result = pretest
         self._pretest_reused = pretest is not None
         self._noise_power = None  # (6, n_lines): expected noise power per line of one measured period
@@ -349,8 +350,10 @@ class Controller:
         """Every drive sample computable now (6, m) [A], in order; m may be 0.
 
         Concatenated over all calls this is the drive signal, the same whatever the block sizes given
-        to :meth:`observe`.
+        to :meth:`observe`. After an abort nothing more is released.
         """
+        if self.aborted is not None:
+            return np.zeros((N_CHANNELS, 0))
         stop = min(self.n_total, self._observed + self._lead)
         start = self._released
         if stop <= start:
@@ -392,7 +395,10 @@ class Controller:
 
     # ------------------------------------------------------------------ measurement
     def observe(self, legs: np.ndarray) -> None:
-        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`."""
+        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
+        (again on every call after an abort)."""
+        if self.aborted is not None:
+            raise ControlAbort(str(self.aborted))
         x = np.asarray(legs, dtype=float)
         if x.ndim != 2 or x.shape[0] != N_CHANNELS:
             raise ValueError(f"legs must have shape (6, n), got {x.shape}")
@@ -401,7 +407,13 @@ class Controller:
         if x.shape[1] > self._released - self._observed:
             raise ValueError(f"observe got {x.shape[1]} samples but only {self._released - self._observed} "
                              f"drive samples were released and not yet observed")
-        casing = self._r @ x
+        try:
+            self._observe_casing(self._r @ x)
+        except ControlAbort as exc:
+            self.aborted = exc
+            raise
+
+    def _observe_casing(self, casing: np.ndarray) -> None:
         i = 0
         while i < casing.shape[1]:
             pos = self._observed

@@ -89,6 +89,11 @@ def test_a_coil_losing_half_its_gain_aborts_within_one_control_update():
     first_end = ctl.schedule.measurement + 2 * GRID.period_samples
     assert ctl.samples_observed == first_end, (ctl.samples_observed, first_end)
     assert ctl.accuracy().measured_periods == 1  # only the period before the fault was counted
+    # stopped: no more drive, and the abort is repeated to whoever goes on feeding samples
+    assert ctl.drive_ready().shape == (6, 0)
+    with pytest.raises(ControlAbort, match=ABORT):
+        ctl.observe(np.zeros((6, 0)))
+    assert ctl.aborted is info.value
 
 
 def test_an_amplifier_gain_step_crosses_the_abort_band_during_the_ramp():
