@@ -31,7 +31,8 @@ from vibration_control import (
 )
 
 A_Z = (0.0078, 0.0091, 0.0174, 0.0527, 0.1684)
-A_Y = (0.0005905, 0.0052873, 0.0165897, 0.0527, 0.1640486)
+# [experiments.table2] a_y_rms_m_s2 as the Table 2 line-grid work sets it (a_y = 0.73 a_z at experiment 4)
+A_Y = (0.000431, 0.0038597, 0.0121105, 0.038471, 0.1197555)
 
 
 def flat_spec(rms: np.ndarray, f_low: float, f_high: float) -> ControlSpec:
@@ -86,10 +87,11 @@ def main() -> None:
     print(f"pre-test {acc.pretest_s:g} s (median relative noise of H "
           f"{np.median(ctl.pretest_result.relative_noise):.2e}), secant updates {acc.iterations}, "
           f"measured periods {acc.measured_periods}, within tolerance: {acc.within_tolerance}")
-    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'worst 1/6-oct band [dB]':>24} {'line SNR [dB]':>14}  band")
+    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'of it noise [dB]':>17} {'worst 1/6-oct band [dB]':>24} "
+          f"{'line SNR [dB]':>14}  band")
     for i, name in enumerate(acc.directions):
-        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.worst_band_db[i]:>+24.3f} {acc.snr_db[i]:>14.1f}  "
-              f"{acc.worst_band[i]}")
+        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.noise_rms_db[i]:>17.3f} {acc.worst_band_db[i]:>+24.3f} "
+              f"{acc.snr_db[i]:>14.1f}  {acc.worst_band[i]}")
 
 
 if __name__ == "__main__":

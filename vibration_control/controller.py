@@ -69,8 +69,13 @@ class ControllerParams:
         "after the last sample it depends on (covers the transport and the platform's block size).",
     )
     settle_s: float = param(
-        1.0, "s", "Wait after a drive change before a period is measured, and the quiet gap after the pre-test "
-        "(the shaker's transient: a 20 Hz mode with 3 % damping decays by e^-1 in 0.27 s, so 1 s leaves 2.5 %).",
+        1.0, "s", "Wait after a drive change before a period is measured (the shaker's transient: a 20 Hz mode "
+        "with 3 % damping decays by e^-1 in 0.27 s, so 1 s leaves 2.5 % of the change).",
+    )
+    quiet_s: float = param(
+        3.0, "s", "Silence between the pre-test and the run's first drive: the pre-test's resonant response "
+        "rings down (by e^-11 with the 0.27 s decay above) before a first ramp level that may lie 50 dB below "
+        "the pre-test's is measured.",
     )
     ramp_db: tuple = param(
         [-12.0, -6.0], "dB", "Levels of the ramp below the full level, in order (then the full level).",
@@ -83,15 +88,17 @@ class ControllerParams:
         "follows a slowly changing shaker while it averages the accelerometer noise.",
     )
     min_snr_db: float = param(
-        0.0, "dB", "A 1/6-octave band whose target lies more than this below the noise floor measured in the "
-        "pre-test is not checked against the abort band: there the DAQ's noise, not the shaker, sets the "
-        "level (e.g. the first ramp level of a test near the noise floor).",
+        10.0, "dB", "A 1/6-octave band is checked against the abort band only where its target at the current "
+        "level lies at least this far above the noise floor measured in the pre-test: below, the DAQ's "
+        "noise, not the shaker, sets the band's level (10 dB: the noise adds 0.4 dB, and even a two-line "
+        "band stays within +2 dB with probability 0.999), e.g. on the first ramp level of a test near the "
+        "noise floor.",
     )
 
     def __post_init__(self) -> None:
         if not isinstance(self.pretest, PretestParams):
             raise ValueError(f"pretest must be a PretestParams, got {type(self.pretest).__name__}")
-        for name in ("lead_s", "settle_s"):
+        for name in ("lead_s", "settle_s", "quiet_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a non-negative number, got {v!r}")
@@ -165,7 +172,11 @@ class ControlAccuracy:
     control_band_hz : tuple of float
     snr_db : ndarray, shape (6,)
         Median over the control band's lines of the target's power over the noise floor the pre-test
-        measured, per measured period [dB]: how much of the error the DAQ's noise alone explains.
+        measured, per measured period [dB].
+    noise_rms_db : ndarray, shape (6,)
+        The RMS line error the DAQ's noise alone gives over the measured periods, from that noise floor
+        (``10 log10 e * sqrt(2 / (SNR P))`` per line, small-noise limit) [dB]: an ``rms_error_db`` close to
+        it is the noise of the measurement itself, not a control error.
     """
 
     directions: tuple[str, ...]
@@ -179,6 +190,7 @@ class ControlAccuracy:
     measured_periods: int
     control_band_hz: tuple[float, float]
     snr_db: np.ndarray
+    noise_rms_db: np.ndarray
 
     @property
     def within_tolerance(self) -> bool:
@@ -191,7 +203,8 @@ class ControlAccuracy:
                                "worst_band_db": float(self.worst_band_db[i]),
                                "worst_band": self.worst_band[i],
                                "tolerance_db": float(self.tolerance_db[i]),
-                               "snr_db": float(self.snr_db[i])}
+                               "snr_db": float(self.snr_db[i]),
+                               "noise_rms_db": float(self.noise_rms_db[i])}
                            for i, d in enumerate(self.directions)},
             "iterations": self.iterations,
             "pretest_s": self.pretest_s,
@@ -303,7 +316,7 @@ class Controller:
         changes: list[_Change] = []
         windows: list[_Window] = []
         # a quiet gap after the pre-test: its resonant response rings down before the run's first drive
-        t = self._n_pre + max(lead, settle) if self._n_pre else 0
+        t = self._n_pre + max(lead, int(round(p.quiet_s * self.fs_hz))) if self._n_pre else 0
         ramp_start = t
         levels = [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]
         control_start = None
@@ -495,7 +508,7 @@ class Controller:
         target_power = self.program.target_power * 10.0 ** (c.level_db / 10.0)
         self._check_rms(np.sqrt(np.mean(self._buf**2, axis=1)), f"at {c.level_db:+.0f} dB")
         err = self._bands.error_db(power, target_power)  # (6, n_bands)
-        checked = self._band_snr_db + c.level_db >= -self.params.min_snr_db
+        checked = self._band_snr_db + c.level_db >= self.params.min_snr_db
         bad = checked & (np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None])
         if bad.any():
             i, b = np.argwhere(bad)[0]
@@ -548,6 +561,7 @@ class Controller:
         rms = np.sqrt(np.mean(line_db**2, axis=1))
         band = self._acc_bands.error_db(self._acc_meas, self._acc_target)
         worst = np.nanargmax(np.abs(band), axis=1)
+        snr = self.program.target_power[:, sel] / self._noise_power[:, sel]  # per line and measured period
         spec = self.program.spec
         return ControlAccuracy(
             directions=DIRECTIONS,
@@ -560,7 +574,8 @@ class Controller:
             pretest_reused=self._pretest_reused,
             measured_periods=self._acc_periods,
             control_band_hz=spec.control_band_hz,
-            snr_db=np.median(10.0 * np.log10(self.program.target_power[:, sel] / self._noise_power[:, sel]), axis=1),
+            snr_db=np.median(10.0 * np.log10(snr), axis=1),
+            noise_rms_db=np.sqrt(np.mean(2.0 / (snr * self._acc_periods), axis=1)) * 10.0 / np.log(10.0),
         )
 
     def accuracy_dict(self) -> Mapping | None:

@@ -222,3 +222,17 @@ def test_a_later_run_reuses_the_pretest_of_an_earlier_one():
     acc = ctl.accuracy()
     _assert_on_target(acc)
     assert acc.pretest_reused and acc.pretest_s == first.accuracy().pretest_s
+
+
+def test_near_the_noise_floor_the_error_is_the_measurement_noise_the_pretest_predicts():
+    prog = table2_program(shaker_spec(-42.0), GRID, measured_periods=4, seed=40)  # about 17 dB line SNR
+    plant = Plant(scaled_platform(0.75, 1.25, seed=41), FS)
+    ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+    run_closed_loop(ctl, plant, 1000)
+    acc = ctl.accuracy()
+    _assert_on_target(acc)
+    assert np.all(acc.snr_db > 10) and np.all(acc.snr_db < 25), acc.snr_db
+    # the small-noise prediction slightly overstates low-SNR lines (the logarithm compresses): the measured
+    # error is of its size and not above it, so the controller adds nothing the noise does not explain
+    ratio = acc.rms_error_db / acc.noise_rms_db
+    assert np.all((ratio > 0.5) & (ratio < 1.2)), (ratio, acc.as_dict())
