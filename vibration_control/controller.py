@@ -8,17 +8,18 @@ Timeline (all sample indices fixed in advance, so the drive does not depend on h
 samples arrive):
 
 1. pre-test (:mod:`vibration_control.pretest`): H(f) from drive to casing at coarse lines, interpolated
-   to the run's lines;
+   to the run's lines, with its least-squares covariance and the casing noise floor; then ``quiet_s`` of
+   silence;
 2. *updates*: the drive spectrum ``D = H^-1 T`` (per line, 6x6) is switched in at a change point c. The
    platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
    its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
-   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair;
-   it runs as recursive least squares (forgetting factor lambda) started from the pre-test's own
-   least-squares covariance, so measurements are weighted by their signal-to-noise ratio against the
-   pre-test's and repeated drives in one direction average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
-   the period's last sample: the
-   fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
-   matters. One update costs settle + N + lead samples;
+   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair.
+   It runs as recursive least squares (forgetting factor lambda) started from the pre-test's own
+   covariance, so each measurement is weighted by its signal-to-noise ratio against the pre-test's and
+   repeated drives in one direction average the noise instead of chasing it. The next drive
+   ``D = H^-1 T`` takes effect ``lead_s`` after the period's last sample: the fixed lead by which the
+   drive stream runs ahead of the accelerometers, so transport latency never matters. One update costs
+   settle + N + lead samples;
 3. the level ramp (``ramp_db``, ``updates_per_level`` updates each), then ``control_updates`` updates
    at the full level;
 4. the program's realisations: at each realisation start the drive switches to ``H^-1 T_r``; in its
@@ -26,17 +27,19 @@ samples arrive):
    measured periods (periodic data for the estimator). Every measured period is still monitored.
 
 Abort: after every measured period the per-direction 1/6-octave band levels of Y are compared with the
-target of the current level (abort band ``abort_db``; bands whose target lies below the noise floor the
-pre-test measured are skipped, ``min_snr_db``) and the window's RMS with ``rms_limit``; a crossing
-raises :class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for
-the RMS limit). The drive after the last sample of the program is not produced.
+target of the current level (abort band ``abort_db``; only bands whose target lies ``min_snr_db`` above
+the noise floor the pre-test measured) and the window's RMS with ``rms_limit``; a crossing raises
+:class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for the RMS
+limit). After an abort no more drive is released. The drive after the last sample of the program is not
+produced (the release of what is in flight is the node's business).
 
 Why per-line secant updates rather than re-identifying H: after the pre-test only one drive vector per
 line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H in the
 direction that is driven (what matters for the next drive), and across the orthogonal realisations of a
 broadband run the driven directions span all six, so H converges everywhere. A plain secant step takes
-each period's accelerometer noise fully into H (on Table 2's lowest level that left 0.8 dB RMS line
-error); the least-squares form averages it (0.5 dB there, see the report).
+each period's accelerometer noise fully into H: on Table 2's lowest level (1-550 Hz every 1/19 Hz, 24 kHz)
+that drive error alone was about 0.6 dB RMS per line; weighted against the pre-test it is negligible,
+and what remains is the noise of the measured periods themselves (``ControlAccuracy.noise_rms_db``).
 """
 
 from __future__ import annotations
