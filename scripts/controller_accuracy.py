@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
 import numpy as np
 
@@ -32,7 +31,8 @@ from vibration_control import (
 )
 
 A_Z = (0.0078, 0.0091, 0.0174, 0.0527, 0.1684)
-A_Y = (0.0005905, 0.0052873, 0.0165897, 0.0527, 0.1640486)
+# [experiments.table2] a_y_rms_m_s2 as the Table 2 line-grid work sets it (a_y = 0.73 a_z at experiment 4)
+A_Y = (0.000431, 0.0038597, 0.0121105, 0.038471, 0.1197555)
 
 
 def flat_spec(rms: np.ndarray, f_low: float, f_high: float) -> ControlSpec:
@@ -75,7 +75,6 @@ def main() -> None:
     print(f"{'broadband' if args.broadband else f'table2 experiment {args.experiment}'}: {grid.bins.size} lines "
           f"{grid.f_hz[0]:.4g}-{grid.f_hz[-1]:.4g} Hz every {grid.df_hz:.4g} Hz (period {grid.period_s:g} s), "
           f"fs {args.fs:g} Hz, run {ctl.n_total / args.fs:.1f} s, schedule {ctl.schedule.as_dict()}")
-    t0 = time.perf_counter()
     pending = np.zeros((6, 0))
     while True:
         d = ctl.drive_ready()
@@ -84,15 +83,15 @@ def main() -> None:
             break
         take, pending = pending[:, :args.block], pending[:, args.block:]
         ctl.observe(daq.process(platform.process(to_force @ take).leg_acceleration).acceleration)
-    wall = time.perf_counter() - t0
     acc = ctl.accuracy()
     print(f"pre-test {acc.pretest_s:g} s (median relative noise of H "
           f"{np.median(ctl.pretest_result.relative_noise):.2e}), secant updates {acc.iterations}, "
           f"measured periods {acc.measured_periods}, within tolerance: {acc.within_tolerance}")
-    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'worst 1/6-oct band [dB]':>24}  band")
+    print(f"{'direction':>9} {'RMS line error [dB]':>20} {'of it noise [dB]':>17} {'worst 1/6-oct band [dB]':>24} "
+          f"{'line SNR [dB]':>14}  band")
     for i, name in enumerate(acc.directions):
-        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.worst_band_db[i]:>+24.3f}  {acc.worst_band[i]}")
-    print(f"wall time {wall:.1f} s for {ctl.n_total / args.fs:.1f} s of signal")
+        print(f"{name:>9} {acc.rms_error_db[i]:>20.3f} {acc.noise_rms_db[i]:>17.3f} {acc.worst_band_db[i]:>+24.3f} "
+              f"{acc.snr_db[i]:>14.1f}  {acc.worst_band[i]}")
 
 
 if __name__ == "__main__":

@@ -8,17 +8,18 @@ Timeline (all sample indices fixed in advance, so the drive does not depend on h
 samples arrive):
 
 1. pre-test (:mod:`vibration_control.pretest`): H(f) from drive to casing at coarse lines, interpolated
-   to the run's lines;
+   to the run's lines, with its least-squares covariance and the casing noise floor; then ``quiet_s`` of
+   silence;
 2. *updates*: the drive spectrum ``D = H^-1 T`` (per line, 6x6) is switched in at a change point c. The
    platform settles for ``settle_s``; then one whole period ``[c + settle, c + settle + N)`` is measured:
    its DFT gives the casing line amplitudes Y exactly in steady state (no window, no leakage). Per line
-   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair;
-   it runs as recursive least squares (forgetting factor lambda) started from the pre-test's own
-   least-squares covariance, so measurements are weighted by their signal-to-noise ratio against the
-   pre-test's and repeated drives in one direction average the noise instead of chasing it. The next drive ``D = H^-1 T`` takes effect ``lead_s`` after
-   the period's last sample: the
-   fixed lead by which the drive stream runs ahead of the accelerometers, so transport latency never
-   matters. One update costs settle + N + lead samples;
+   a secant (Broyden) update ``H <- H + (Y - H D) D^H / (D^H D)`` makes H reproduce the measured pair.
+   It runs as recursive least squares (forgetting factor lambda) started from the pre-test's own
+   covariance, so each measurement is weighted by its signal-to-noise ratio against the pre-test's and
+   repeated drives in one direction average the noise instead of chasing it. The next drive
+   ``D = H^-1 T`` takes effect ``lead_s`` after the period's last sample: the fixed lead by which the
+   drive stream runs ahead of the accelerometers, so transport latency never matters. One update costs
+   settle + N + lead samples;
 3. the level ramp (``ramp_db``, ``updates_per_level`` updates each), then ``control_updates`` updates
    at the full level;
 4. the program's realisations: at each realisation start the drive switches to ``H^-1 T_r``; in its
@@ -26,17 +27,19 @@ samples arrive):
    measured periods (periodic data for the estimator). Every measured period is still monitored.
 
 Abort: after every measured period the per-direction 1/6-octave band levels of Y are compared with the
-target of the current level (abort band ``abort_db``; bands whose target lies below the noise floor the
-pre-test measured are skipped, ``min_snr_db``) and the window's RMS with ``rms_limit``; a crossing
-raises :class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for
-the RMS limit). The drive after the last sample of the program is not produced.
+target of the current level (abort band ``abort_db``; only bands whose target lies ``min_snr_db`` above
+the noise floor the pre-test measured) and the window's RMS with ``rms_limit``; a crossing raises
+:class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for the RMS
+limit). After an abort no more drive is released. The drive after the last sample of the program is not
+produced (the release of what is in flight is the node's business).
 
 Why per-line secant updates rather than re-identifying H: after the pre-test only one drive vector per
 line is applied at a time, so H cannot be re-estimated; the rank-one secant update corrects H in the
 direction that is driven (what matters for the next drive), and across the orthogonal realisations of a
 broadband run the driven directions span all six, so H converges everywhere. A plain secant step takes
-each period's accelerometer noise fully into H (on Table 2's lowest level that left 0.8 dB RMS line
-error); the least-squares form averages it (0.5 dB there, see the report).
+each period's accelerometer noise fully into H: on Table 2's lowest level (1-550 Hz every 1/19 Hz, 24 kHz)
+that drive error alone was about 0.6 dB RMS per line; weighted against the pre-test it is negligible,
+and what remains is the noise of the measured periods themselves (``ControlAccuracy.noise_rms_db``).
 """
 
 from __future__ import annotations
@@ -69,8 +72,13 @@ class ControllerParams:
         "after the last sample it depends on (covers the transport and the platform's block size).",
     )
     settle_s: float = param(
-        1.0, "s", "Wait after a drive change before a period is measured, and the quiet gap after the pre-test "
-        "(the shaker's transient: a 20 Hz mode with 3 % damping decays by e^-1 in 0.27 s, so 1 s leaves 2.5 %).",
+        1.0, "s", "Wait after a drive change before a period is measured (the shaker's transient: a 20 Hz mode "
+        "with 3 % damping decays by e^-1 in 0.27 s, so 1 s leaves 2.5 % of the change).",
+    )
+    quiet_s: float = param(
+        3.0, "s", "Silence between the pre-test and the run's first drive: the pre-test's resonant response "
+        "rings down (by e^-11 with the 0.27 s decay above) before a first ramp level that may lie 50 dB below "
+        "the pre-test's is measured.",
     )
     ramp_db: tuple = param(
         [-12.0, -6.0], "dB", "Levels of the ramp below the full level, in order (then the full level).",
@@ -83,15 +91,17 @@ class ControllerParams:
         "follows a slowly changing shaker while it averages the accelerometer noise.",
     )
     min_snr_db: float = param(
-        0.0, "dB", "A 1/6-octave band whose target lies more than this below the noise floor measured in the "
-        "pre-test is not checked against the abort band: there the DAQ's noise, not the shaker, sets the "
-        "level (e.g. the first ramp level of a test near the noise floor).",
+        10.0, "dB", "A 1/6-octave band is checked against the abort band only where its target at the current "
+        "level lies at least this far above the noise floor measured in the pre-test: below, the DAQ's "
+        "noise, not the shaker, sets the band's level (10 dB: the noise adds 0.4 dB, and even a two-line "
+        "band stays within +2 dB with probability 0.999), e.g. on the first ramp level of a test near the "
+        "noise floor.",
     )
 
     def __post_init__(self) -> None:
         if not isinstance(self.pretest, PretestParams):
             raise ValueError(f"pretest must be a PretestParams, got {type(self.pretest).__name__}")
-        for name in ("lead_s", "settle_s"):
+        for name in ("lead_s", "settle_s", "quiet_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a non-negative number, got {v!r}")
@@ -163,6 +173,13 @@ class ControlAccuracy:
     measured_periods : int
         Periods averaged for this report.
     control_band_hz : tuple of float
+    snr_db : ndarray, shape (6,)
+        Median over the control band's lines of the target's power over the noise floor the pre-test
+        measured, per measured period [dB].
+    noise_rms_db : ndarray, shape (6,)
+        The RMS line error the DAQ's noise alone gives over the measured periods, from that noise floor
+        (``10 log10 e * sqrt(2 / (SNR P))`` per line, small-noise limit) [dB]: an ``rms_error_db`` close to
+        it is the noise of the measurement itself, not a control error.
     """
 
     directions: tuple[str, ...]
@@ -175,6 +192,8 @@ class ControlAccuracy:
     pretest_reused: bool
     measured_periods: int
     control_band_hz: tuple[float, float]
+    snr_db: np.ndarray
+    noise_rms_db: np.ndarray
 
     @property
     def within_tolerance(self) -> bool:
@@ -186,7 +205,9 @@ class ControlAccuracy:
             "directions": {d: {"rms_error_db": float(self.rms_error_db[i]),
                                "worst_band_db": float(self.worst_band_db[i]),
                                "worst_band": self.worst_band[i],
-                               "tolerance_db": float(self.tolerance_db[i])}
+                               "tolerance_db": float(self.tolerance_db[i]),
+                               "snr_db": float(self.snr_db[i]),
+                               "noise_rms_db": float(self.noise_rms_db[i])}
                            for i, d in enumerate(self.directions)},
             "iterations": self.iterations,
             "pretest_s": self.pretest_s,
@@ -282,6 +303,7 @@ class Controller:
         self._acc_target = np.zeros((N_CHANNELS, grid.bins.size))
         self._acc_periods = 0
         self.iterations = 0
+        self.aborted: ControlAbort | None = None  # the abort that stopped the run, if any
         self.pretest_result = pretest
         self._pretest_reused = pretest is not None
         self._noise_power = None  # (6, n_lines): expected noise power per line of one measured period
@@ -297,7 +319,7 @@ class Controller:
         changes: list[_Change] = []
         windows: list[_Window] = []
         # a quiet gap after the pre-test: its resonant response rings down before the run's first drive
-        t = self._n_pre + max(lead, settle) if self._n_pre else 0
+        t = self._n_pre + max(lead, int(round(p.quiet_s * self.fs_hz))) if self._n_pre else 0
         ramp_start = t
         levels = [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]
         control_start = None
@@ -344,8 +366,10 @@ class Controller:
         """Every drive sample computable now (6, m) [A], in order; m may be 0.
 
         Concatenated over all calls this is the drive signal, the same whatever the block sizes given
-        to :meth:`observe`.
+        to :meth:`observe`. After an abort nothing more is released.
         """
+        if self.aborted is not None:
+            return np.zeros((N_CHANNELS, 0))
         stop = min(self.n_total, self._observed + self._lead)
         start = self._released
         if stop <= start:
@@ -387,7 +411,10 @@ class Controller:
 
     # ------------------------------------------------------------------ measurement
     def observe(self, legs: np.ndarray) -> None:
-        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`."""
+        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
+        (again on every call after an abort)."""
+        if self.aborted is not None:
+            raise ControlAbort(str(self.aborted))
         x = np.asarray(legs, dtype=float)
         if x.ndim != 2 or x.shape[0] != N_CHANNELS:
             raise ValueError(f"legs must have shape (6, n), got {x.shape}")
@@ -396,7 +423,13 @@ class Controller:
         if x.shape[1] > self._released - self._observed:
             raise ValueError(f"observe got {x.shape[1]} samples but only {self._released - self._observed} "
                              f"drive samples were released and not yet observed")
-        casing = self._r @ x
+        try:
+            self._observe_casing(self._r @ x)
+        except ControlAbort as exc:
+            self.aborted = exc
+            raise
+
+    def _observe_casing(self, casing: np.ndarray) -> None:
         i = 0
         while i < casing.shape[1]:
             pos = self._observed
@@ -478,7 +511,7 @@ class Controller:
         target_power = self.program.target_power * 10.0 ** (c.level_db / 10.0)
         self._check_rms(np.sqrt(np.mean(self._buf**2, axis=1)), f"at {c.level_db:+.0f} dB")
         err = self._bands.error_db(power, target_power)  # (6, n_bands)
-        checked = self._band_snr_db + c.level_db >= -self.params.min_snr_db
+        checked = self._band_snr_db + c.level_db >= self.params.min_snr_db
         bad = checked & (np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None])
         if bad.any():
             i, b = np.argwhere(bad)[0]
@@ -531,6 +564,7 @@ class Controller:
         rms = np.sqrt(np.mean(line_db**2, axis=1))
         band = self._acc_bands.error_db(self._acc_meas, self._acc_target)
         worst = np.nanargmax(np.abs(band), axis=1)
+        snr = self.program.target_power[:, sel] / self._noise_power[:, sel]  # per line and measured period
         spec = self.program.spec
         return ControlAccuracy(
             directions=DIRECTIONS,
@@ -543,6 +577,8 @@ class Controller:
             pretest_reused=self._pretest_reused,
             measured_periods=self._acc_periods,
             control_band_hz=spec.control_band_hz,
+            snr_db=np.median(10.0 * np.log10(snr), axis=1),
+            noise_rms_db=np.sqrt(np.mean(2.0 / (snr * self._acc_periods), axis=1)) * 10.0 / np.log(10.0),
         )
 
     def accuracy_dict(self) -> Mapping | None:

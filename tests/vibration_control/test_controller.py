@@ -89,6 +89,11 @@ def test_a_coil_losing_half_its_gain_aborts_within_one_control_update():
     first_end = ctl.schedule.measurement + 2 * GRID.period_samples
     assert ctl.samples_observed == first_end, (ctl.samples_observed, first_end)
     assert ctl.accuracy().measured_periods == 1  # only the period before the fault was counted
+    # stopped: no more drive, and the abort is repeated to whoever goes on feeding samples
+    assert ctl.drive_ready().shape == (6, 0)
+    with pytest.raises(ControlAbort, match=ABORT):
+        ctl.observe(np.zeros((6, 0)))
+    assert ctl.aborted is info.value
 
 
 def test_an_amplifier_gain_step_crosses_the_abort_band_during_the_ramp():
@@ -131,6 +136,19 @@ def test_drive_is_independent_of_the_observe_block_size():
         ctl = Controller(prog, params, FS, plant.casing_matrix)
         drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
         assert ctl.iterations == 4
+    for d in drives[1:]:
+        np.testing.assert_array_equal(d, drives[0])
+
+
+def test_broadband_drive_is_independent_of_the_block_size_across_updates_and_realisations():
+    prog = broadband_program(shaker_spec(), GRID, n_realisations=6, transient_periods=3, measured_periods=2,
+                             seed=5)
+    drives = []
+    for block in (97, 240, 600):  # up to the default lead of 0.25 s
+        plant = Plant(scaled_platform(seed=3), FS)
+        ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
+        assert ctl.iterations == 10  # ramp 2, full level 2, one per realisation's transient periods
     for d in drives[1:]:
         np.testing.assert_array_equal(d, drives[0])
 
@@ -204,3 +222,17 @@ def test_a_later_run_reuses_the_pretest_of_an_earlier_one():
     acc = ctl.accuracy()
     _assert_on_target(acc)
     assert acc.pretest_reused and acc.pretest_s == first.accuracy().pretest_s
+
+
+def test_near_the_noise_floor_the_error_is_the_measurement_noise_the_pretest_predicts():
+    prog = table2_program(shaker_spec(-42.0), GRID, measured_periods=4, seed=40)  # about 17 dB line SNR
+    plant = Plant(scaled_platform(0.75, 1.25, seed=41), FS)
+    ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
+    run_closed_loop(ctl, plant, 1000)
+    acc = ctl.accuracy()
+    _assert_on_target(acc)
+    assert np.all(acc.snr_db > 10) and np.all(acc.snr_db < 25), acc.snr_db
+    # the small-noise prediction slightly overstates low-SNR lines (the logarithm compresses): the measured
+    # error is of its size and not above it, so the controller adds nothing the noise does not explain
+    ratio = acc.rms_error_db / acc.noise_rms_db
+    assert np.all((ratio > 0.5) & (ratio < 1.2)), (ratio, acc.as_dict())
