@@ -36,11 +36,11 @@ def test_default_schedule_and_run_length():
     runs = {r.name: r for r in campaign_runs(setup)}
     assert run_setup(setup, runs["broadband"]).duration_s == 216.0  # open loop: the schedule alone
     assert run_setup(setup, runs["table2_1"]) is setup  # the other runs keep --duration
-    # Controlled (the default): the controller's pre-test (36 s), quiet gap (1 s), ramp and corrections
+    # Controlled (the default): the controller's pre-test (36 s), quiet gap (3 s), ramp and corrections
     # (4 x 3.25 s) come first; the estimator analyses from the measurement segment on.
     bb_setup, bb_spec = run_plan(setup, runs["broadband"])
-    assert bb_spec.analysis_start == 50 * 48000 // 2
-    assert bb_setup.duration_s == 216.0 + 50.0
+    assert bb_spec.analysis_start == 52 * 24000
+    assert bb_setup.duration_s == 216.0 + 52.0
     assert run_plan(setup, runs["table2_1"]) == (setup, runs["table2_1"])
 
 
