@@ -216,7 +216,7 @@ def control_markdown(results: Mapping[str, RunResult], fs_hz: float) -> list[str
                   f"{acc['control_band_hz'][0]:g}-{acc['control_band_hz'][1]:g} Hz, within tolerance: "
                   f"{'yes' if acc['within_tolerance'] else 'no'}.", "",
                   "| direction | rms_error_db | worst_band_db | worst_band | tolerance_db |", "|---|---|---|---|---|"]
-        lines += [f"| {d} | {v['rms_error_db']:.3f} | {v['worst_band_db']:+.3f} | {v['worst_band']} | "
+        lines += [f"| {d} | {v['rms_error_db']:.3g} | {v['worst_band_db']:+.3g} | {v['worst_band']} | "
                   f"{v['tolerance_db']:g} |" for d, v in acc["directions"].items()]
         lines.append("")
     return lines
