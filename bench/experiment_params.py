@@ -13,8 +13,11 @@ from dataclasses import dataclass
 
 from paramdoc import documented, param, table
 from stewart.params import CARTESIAN_AXES
+from vibration_control import ControlSpec, DirectionSpec
 
-TABLE2_EXCITATIONS = ("random", "multisine")
+BROADBAND_PROGRAMS = ("controlled", "open_loop")
+
+TABLE2_EXCITATIONS = ("controlled", "multisine", "random")
 
 
 def _levels(name: str, values, n: int | None = None) -> tuple[float, ...]:
@@ -33,6 +36,47 @@ def _levels(name: str, values, n: int | None = None) -> tuple[float, ...]:
 def _bool(name: str, value) -> None:
     if not isinstance(value, bool):
         raise ValueError(f"{name} must be true or false, got {value!r}")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandTranslation(DirectionSpec):
+    """Target of a translation of the broadband run: flat over the excited lines, about the level the
+    force-space multi-sine of ``force_rms`` gave at the casing (0.5 m/s^2 RMS over 25-640 Hz)."""
+
+    frequencies_hz: tuple = param([25.0, 640.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([4.0e-4, 4.0e-4], "(m/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(2.0, "m/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandRotation(DirectionSpec):
+    """Target of a rotation of the broadband run (2.5 rad/s^2 RMS over 25-640 Hz)."""
+
+    frequencies_hz: tuple = param([25.0, 640.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([1.0e-2, 1.0e-2], "(rad/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(10.0, "rad/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class BroadbandControlSpec(ControlSpec):
+    """The broadband run's test specification: casing accelerations at the meter origin per direction."""
+
+    x: DirectionSpec = table(BroadbandTranslation, "a_x [m/s^2].")
+    y: DirectionSpec = table(BroadbandTranslation, "a_y [m/s^2].")
+    z: DirectionSpec = table(BroadbandTranslation, "a_z [m/s^2].")
+    theta_x: DirectionSpec = table(BroadbandRotation, "alpha_Rx [rad/s^2].")
+    theta_y: DirectionSpec = table(BroadbandRotation, "alpha_Ry [rad/s^2].")
+    theta_z: DirectionSpec = table(BroadbandRotation, "alpha_Rz [rad/s^2].")
+    control_band_hz: tuple = param(
+        [25.0, 500.0], "Hz", "Band of the reported control error: issue 9's 5-500 Hz within the excited lines.",
+    )
 
 
 @documented
@@ -100,8 +144,23 @@ class BroadbandParams:
     )
     seed: int = param(1, "-", "Seed of the realisations' random phases.")
     drive_on: bool = param(False, "", "Whether the meter's drive runs.")
+    program: str = param(
+        "controlled", "",
+        '"controlled": the closed-loop controller ([controller]) reaches the casing targets of `control` '
+        "(orthogonal multi-sine in casing space, after a pre-test and a level ramp; the run is then longer "
+        'than length_s by the controller\'s pre-test, ramp and corrections); "open_loop": the force-space '
+        "multi-sine of `force_rms` through the controller's static output transformation.",
+    )
+    control: ControlSpec = table(
+        BroadbandControlSpec, "The test specification of the controlled run: casing PSD per direction, "
+        "tolerance and abort bands, RMS limits (the targets are casing accelerations at the meter origin).",
+    )
 
     def __post_init__(self) -> None:
+        if self.program not in BROADBAND_PROGRAMS:
+            raise ValueError(f"program must be one of {BROADBAND_PROGRAMS}, got {self.program!r}")
+        if not isinstance(self.control, ControlSpec):
+            raise ValueError(f"control must be a ControlSpec, got {type(self.control).__name__}")
         object.__setattr__(self, "force_rms", _levels("force_rms", self.force_rms, 6))
         for name in ("period_s", "f_min_hz", "f_max_hz"):
             _levels(name, [getattr(self, name)])
@@ -134,11 +193,13 @@ class Table2Params:
     and a noise-floor run (drive on, platform quiet) that measures the Delta-phi floor."""
 
     excitation: str = param(
-        "multisine", "",
-        '"multisine" (Section 4.3: "a multi-sine signal ... between 1 and 550 Hz"): a periodic multi-sine '
-        "on the line grid below, in all six directions (for now shaped through the inverse platform "
-        'response to the casing targets, until the shaker controller generates it); "random": independent '
-        "band-limited random forces ([excitation.random] band and order), a continuous spectrum.",
+        "controlled", "",
+        '"controlled" (Section 4.3: "a multi-sine signal ... between 1 and 550 Hz"): a periodic multi-sine '
+        "on the line grid below in casing space, the run's own random phases, reached by the closed-loop "
+        "shaker controller ([controller], test specification [experiments.table2_control]) from its drive "
+        'and the leg accelerometers alone. Open-loop alternatives shaped through the platform MODEL (not '
+        'what a lab can do; for comparison): "multisine", the same grid through the inverse platform '
+        'response; "random", independent band-limited random forces ([excitation.random]).',
     )
     f_min_hz: float = param(1.0, "Hz", "Lowest line of the multi-sine (Section 4.3: 1 Hz).")
     f_max_hz: float = param(550.0, "Hz", "Highest line of the multi-sine (Section 4.3: 550 Hz).")
@@ -195,6 +256,61 @@ class Table2Params:
             raise ValueError(f"seed_stride must be a non-negative integer, got {self.seed_stride!r}")
 
 
+
+
+@documented
+@dataclass(frozen=True)
+class Table2Translation(DirectionSpec):
+    """Shape of a translation's target PSD in a controlled Table 2 run; each experiment scales it to its
+    RMS (``[experiments.table2]``); levels are relative."""
+
+    frequencies_hz: tuple = param([1.0, 20.0, 200.0, 550.0], "Hz", "Breakpoint frequencies of the PSD shape.")
+    levels: tuple = param([0.05, 1.0, 1.0, 0.25], "-", "Relative PSD at the breakpoints (log-log between them).")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(
+        1.0, "m/s^2", "The run stops when the measured RMS exceeds this (6x experiment 5's a_z; the pre-test's "
+        "own level must stay below it).",
+    )
+
+
+@documented
+@dataclass(frozen=True)
+class Table2Rotation(Table2Translation):
+    """Shape of a rotation's target PSD in a controlled Table 2 run (levels relative)."""
+
+    rms_limit: float = param(5.0, "rad/s^2", "The run stops when the measured RMS exceeds this.")
+
+
+@documented
+@dataclass(frozen=True)
+class Table2ControlSpec(ControlSpec):
+    """Shape of the controlled Table 2 runs' test specification (casing accelerations at the meter origin)."""
+
+    x: DirectionSpec = table(Table2Translation, "a_x.")
+    y: DirectionSpec = table(Table2Translation, "a_y.")
+    z: DirectionSpec = table(Table2Translation, "a_z.")
+    theta_x: DirectionSpec = table(Table2Rotation, "alpha_Rx.")
+    theta_y: DirectionSpec = table(Table2Rotation, "alpha_Ry.")
+    theta_z: DirectionSpec = table(Table2Rotation, "alpha_Rz.")
+    control_band_hz: tuple = param([5.0, 500.0], "Hz", "Band of the reported control error (issue 9: 5-500 Hz).")
+
+
+@documented
+@dataclass(frozen=True)
+class Table2ControlParams:
+    """The test specification of the controlled Table 2 runs (``[experiments.table2] excitation =
+    "controlled"``): each experiment's target PSDs are the ``spec`` shapes scaled to its casing RMS targets
+    of ``[experiments.table2]`` over the line grid designed there (the RMS limits are absolute, the same
+    for every experiment). The measured part is the run's length rounded up to whole periods."""
+
+    spec: ControlSpec = table(Table2ControlSpec, "PSD shapes, tolerance and abort bands, RMS limit factors.")
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.spec, ControlSpec):
+            raise ValueError(f"spec must be a ControlSpec, got {type(self.spec).__name__}")
+
+
 @documented
 @dataclass(frozen=True)
 class ExperimentsParams:
@@ -220,6 +336,7 @@ class ExperimentsParams:
     single_direction: SingleDirectionParams = table(SingleDirectionParams)
     broadband: BroadbandParams = table(BroadbandParams)
     table2: Table2Params = table(Table2Params)
+    table2_control: Table2ControlParams = table(Table2ControlParams)
 
     def __post_init__(self) -> None:
         for name in ("fs_hz", "duration_s"):

@@ -73,12 +73,15 @@ class EstimatorRun:
         if req.spec.excitation is Excitation.PERIODIC:
             # The test plan (period, lines, realisation boundaries) from the run's own config.
             periodic = periodic_frf_estimator(setup.experiments.broadband, setup.fs_hz)
-        if req.spec.excitation is Excitation.MULTISINE and setup.table2_grid is not None:
+        if req.spec.excitation in (Excitation.MULTISINE, Excitation.CONTROLLED) and setup.table2_grid is not None:
             grid = setup.table2_grid
             lines = LineSpectrumEstimator(setup.fs_hz, grid.period_samples(setup.fs_hz), grid.bins(),
                                           len(CASING_AXES))
-        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, setup.discard_samples, periodic,
-                                    lines)
+        # A controlled run is analysed over its measurement segment only (the controller's schedule, in
+        # the spec: a test plan); the periodic FRF's realisations start there.
+        start = req.spec.analysis_start
+        self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, max(setup.discard_samples, start),
+                                    periodic, periodic_start=start, lines=lines)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation

@@ -45,6 +45,7 @@ from stewart.backends import make_platform
 from stewart.drive_shaping import RandomForces, casing_variance_gains, flat_casing_multisine, random_force_levels
 from stewart.excitation import ExcitationParams
 from stewart.params import CARTESIAN_AXES, PlatformParams
+from vibration_control import ControllerParams
 
 class RunKind(enum.StrEnum):
     """What a run is for in the campaign."""
@@ -65,7 +66,11 @@ class Excitation(enum.StrEnum):
     RANDOM = "random"
     MULTISINE = "multisine"
     PERIODIC = "periodic"
-    """The broadband run's orthogonal periodic multi-sine in force space ([experiments.broadband])."""
+    """The broadband run's orthogonal periodic multi-sine ([experiments.broadband]): in casing space under
+    the controller, or in force space open loop."""
+    CONTROLLED = "controlled"
+    """Table 2's multi-sine on its designed line grid in casing space, reached by the closed-loop
+    controller to ``casing_rms`` ([experiments.table2_control] spec, [controller])."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +96,13 @@ class RunSpec:
         Seed of the random forces (periodic: of the realisations' phases).
     experiment : int or None
         Table 2's experiment number.
+    analysis_start : int
+        First sample the estimator analyses [samples]: the start of the controller's measurement segment
+        in a controlled run (the test plan, set by :func:`bench.runs.programs.run_plan`); 0 otherwise, and
+        then ``[experiments] discard_s`` applies.
+    measured_periods : int
+        Whole multi-sine periods a controlled Table 2 run records once converged (set by
+        :func:`bench.runs.programs.run_plan` from the run's length, rounded up); 0 before.
     """
 
     name: str
@@ -101,6 +113,8 @@ class RunSpec:
     casing_rms: np.ndarray | None
     seed: int
     experiment: int | None = None
+    analysis_start: int = 0
+    measured_periods: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -121,10 +135,16 @@ class RunSpec:
             object.__setattr__(self, name, arr)
         if self.excitation in (Excitation.RANDOM, Excitation.PERIODIC) and self.force_rms is None:
             raise ValueError(f"spec.force_rms is needed for a {self.excitation.value} excitation")
-        if self.excitation is Excitation.MULTISINE and self.casing_rms is None:
-            raise ValueError("spec.casing_rms is needed for a multi-sine excitation")
+        if self.excitation in (Excitation.MULTISINE, Excitation.CONTROLLED) and self.casing_rms is None:
+            raise ValueError(f"spec.casing_rms is needed for a {self.excitation.value} excitation")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
             raise ValueError(f"spec.seed must be an integer >= 0, got {self.seed!r}")
+        a = self.analysis_start
+        if isinstance(a, bool) or not isinstance(a, int | np.integer) or a < 0:
+            raise ValueError(f"spec.analysis_start must be an integer >= 0, got {a!r}")
+        m = self.measured_periods
+        if isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 0:
+            raise ValueError(f"spec.measured_periods must be an integer >= 0, got {m!r}")
 
 
 @dataclass
@@ -134,6 +154,7 @@ class StageTimes:
     excitation_platform: float = 0.0
     meter: float = 0.0
     estimator: float = 0.0
+    controller: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -146,6 +167,9 @@ class RunResult:
     n_samples: int
     crest_factor: np.ndarray | None
     times: StageTimes = field(default_factory=StageTimes)
+    control: Mapping[str, Any] | None = None
+    """The controller's report of a controlled run: its ``schedule`` [samples] and the ``accuracy`` it
+    measured from the accelerometers (:meth:`vibration_control.ControlAccuracy.as_dict`); None open loop."""
 
 
 @dataclass(frozen=True)
@@ -166,6 +190,7 @@ class LabSetup:
     drive: DriveParams
     demodulator: DemodulatorParams
     sensors: SensorNoiseParams
+    controller: ControllerParams
     nominal: ModalModel
     as_built: ModalModel
     sensitivity_rad_s_per_kg: float
@@ -215,7 +240,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     as_built = as_built_model(hardware_base, build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built"))
     drive = build(DriveParams, cfg["meter"]["drive"], "meter.drive")
     grid = None
-    if ex.table2.excitation == "multisine":
+    if ex.table2.excitation in ("multisine", "controlled"):
         try:
             grid = design_line_grid(ex.table2, nominal)
             grid.period_samples(fs)
@@ -229,6 +254,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
         lowpass=build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass"), drive=drive,
         demodulator=build(DemodulatorParams, cfg["meter"]["demodulator"], "meter.demodulator"),
         sensors=build(SensorNoiseParams, cfg["meter"]["sensors"], "meter.sensors"),
+        controller=build(ControllerParams, cfg["controller"], "controller"),
         nominal=nominal, as_built=as_built,
         # The instrument's calibration constant S (Eq. 20) is the nominal model's, as a maker would
         # calibrate from the design; the as-built tube's true S differs slightly.
@@ -252,6 +278,7 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
     runs.append(RunSpec("broadband", RunKind.BROADBAND, bb.drive_on, Excitation.PERIODIC, np.asarray(bb.force_rms),
                         None, bb.seed))
     t2 = ex.table2
+    # Controlled: the targets are casing RMS values, the controller finds the drive (no platform model).
     excitation = Excitation(t2.excitation)
     gains = casing_variance_gains(setup.platform, rnd, setup.fs_hz) if excitation is Excitation.RANDOM else None
     for k, (az, ay) in enumerate(zip(t2.a_z_rms_m_s2, t2.a_y_rms_m_s2, strict=True)):
@@ -277,6 +304,9 @@ def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
         return setup
     # Drive on: the start-up is discarded; a Table 2 multi-sine is measured over whole periods.
     discard = setup.drive_on_discard_samples
+    if spec.excitation is Excitation.CONTROLLED:
+        # The length is the controller's (bench.runs.programs.run_plan); the start-up lies in its pre-test.
+        return replace(setup, discard_samples=discard)
     n = int(round(setup.duration_s * setup.fs_hz))
     if spec.kind in (RunKind.TABLE2, RunKind.NOISE_FLOOR) and setup.table2_grid is not None:
         per = setup.table2_grid.period_samples(setup.fs_hz)
@@ -289,6 +319,8 @@ def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
 
 def force_source(setup: LabSetup, spec: RunSpec):
     """The force generator of a run and the multi-sine's crest factor (None for random)."""
+    if spec.excitation is Excitation.CONTROLLED:
+        raise ValueError(f"run {spec.name} is controlled: its drive comes from the controller, not a force source")
     if spec.excitation is Excitation.PERIODIC:
         ms = PeriodicForces(replace(setup.experiments.broadband, force_rms=tuple(spec.force_rms), seed=spec.seed),
                             setup.fs_hz)
@@ -297,8 +329,8 @@ def force_source(setup: LabSetup, spec: RunSpec):
         grid = setup.table2_grid
         if grid is None:
             raise ConfigError("a multi-sine Table 2 run needs experiments.table2.excitation = \"multisine\"")
-        # Table 2's periodic multi-sine on its designed grid, the run's own phases. Stand-in shaping
-        # through the inverse platform model until the shaker controller generates the drive.
+        # Open loop (for comparison with the controlled default): Table 2's periodic multi-sine on its
+        # designed grid, the run's own phases, shaped through the inverse platform MODEL.
         lines = replace(setup.excitation.multisine, f_min_hz=grid.f_min_hz, f_max_hz=grid.f_max_hz,
                         line_spacing_hz=grid.spacing_hz, period_s=grid.period_s, phase_kind="random",
                         rephase_every_period=False, seed=int(spec.seed))
@@ -307,11 +339,11 @@ def force_source(setup: LabSetup, spec: RunSpec):
     return RandomForces(setup.excitation.random, spec.force_rms, setup.fs_hz, spec.seed), None
 
 
-def make_platform_stage(setup: LabSetup, spec: RunSpec) -> tuple[PlatformStage, np.ndarray | None]:
-    forces, crest = force_source(setup, spec)
+def make_platform_stage(setup: LabSetup, spec: RunSpec) -> PlatformStage:
+    """The platform hardware of a run: it takes the coil currents of the controller's drive stream; its
+    accelerometers draw the run's own noise realisation."""
     acc = replace(setup.platform.accelerometer, seed=run_noise_seed(setup.platform.accelerometer.seed, spec.seed))
-    stage = PlatformStage(make_platform(setup.platform, setup.fs_hz), AccelerometerArray(acc, setup.fs_hz), forces)
-    return stage, crest
+    return PlatformStage(make_platform(setup.platform, setup.fs_hz), AccelerometerArray(acc, setup.fs_hz))
 
 
 def run_noise_seed(config_seed: int, run_seed: int) -> int:

@@ -4,8 +4,8 @@ Each stage binds library objects into one ``process`` step. The same objects run
 campaign loops over blocks) or inside a Zenoh node (a loop over messages); nothing here depends on the
 block size, so both give the same numbers.
 
-* :class:`PlatformStage`: excitation -> Stewart platform -> six leg accelerometers (the DAQ's view) and
-  the casing motion a0 at the meter origin (the physics the meter feels).
+* :class:`PlatformStage`: coil current commands -> Stewart platform -> six leg accelerometers (the DAQ's
+  view) and the casing motion a0 at the meter origin (the physics the meter feels).
 * :class:`DriveOnMeter`, :class:`DriveOffMeter` (a :class:`MeterStep`): a0 -> the as-built meter (tube,
   drive loop, sensors, phase demodulator) and the casing's accelerometers, by output stream.
 * :class:`EstimatorStage`: leg accelerometers + meter sensors + Delta-phi -> Welch cross-spectra of the
@@ -65,21 +65,20 @@ class PlatformOutput:
 
 
 class PlatformStage:
-    """Excitation forces (and optionally floor vibration) through the platform to its sensors."""
+    """The hardware: coil current commands (and optionally floor vibration) through the platform to its
+    sensors. It generates nothing itself: the drive comes from the controller (``controller/drive``)."""
 
-    def __init__(self, platform_sim, accelerometers: AccelerometerArray, forces: ForceSource,
-                 floor: ForceSource | None = None) -> None:
+    def __init__(self, platform_sim, accelerometers: AccelerometerArray, floor: ForceSource | None = None) -> None:
         self.platform = platform_sim
         self.accelerometers = accelerometers
-        self.forces = forces
         self.floor = floor
         self.first_sample = 0
 
-    def process(self, n: int) -> PlatformOutput:
-        """Advance by ``n`` samples."""
-        force = self.forces.next(n)
+    def process(self, current_cmd: np.ndarray) -> PlatformOutput:
+        """Advance by one block of coil current commands (6, n) [A]."""
+        n = np.shape(current_cmd)[1]
         floor = None if self.floor is None else self.floor.next(n)
-        block = self.platform.process(force, floor)
+        block = self.platform.process_currents(current_cmd, floor)
         measured = self.accelerometers.process(block.leg_acceleration)
         out = PlatformOutput(self.first_sample, block.casing_acceleration, measured.acceleration,
                              block.leg_elongation)
@@ -163,13 +162,16 @@ class EstimatorResult:
 
 class EstimatorStage:
     """Welch cross-spectra and Delta-phi statistics from the ``discard_samples``-th sample on, and the
-    periodic FRF from sample 0 when ``periodic`` is given (the broadband run), the casing accelerations'
-    line amplitudes from the ``discard_samples``-th sample on when ``lines`` is given (Table 2's
-    multi-sine)."""
+    periodic FRF from sample ``periodic_start`` when ``periodic`` is given (the broadband run; a
+    controlled run's measurement segment begins after the controller's pre-test and ramp), the casing
+    accelerations' line amplitudes from the ``discard_samples``-th sample on when ``lines`` is given
+    (Table 2's multi-sine)."""
 
     def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int,
-                 periodic: PeriodicFrfEstimator | None = None, lines: LineSpectrumEstimator | None = None) -> None:
+                 periodic: PeriodicFrfEstimator | None = None, periodic_start: int = 0,
+                 lines: LineSpectrumEstimator | None = None) -> None:
         self.periodic = periodic
+        self.periodic_start = int(periodic_start)
         self.lines = lines
         self.reconstruct = CasingReconstructor(platform)
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
@@ -184,9 +186,11 @@ class EstimatorStage:
         """Take one block of samples ``first_sample`` ... (all arrays aligned on it)."""
         n = leg_acceleration.shape[1]
         start = max(0, self.discard - first_sample)
-        if self.periodic is not None:
-            a_all = self.reconstruct.process(leg_acceleration)
-            self.periodic.process(a_all, np.vstack([0.5 * (s1 - s2), 0.5 * (s1 + s2), s1, s2]))
+        p0 = max(0, self.periodic_start - first_sample)
+        if self.periodic is not None and p0 < n:
+            a_all = self.reconstruct.process(leg_acceleration[:, p0:])
+            s1p, s2p = s1[p0:], s2[p0:]
+            self.periodic.process(a_all, np.vstack([0.5 * (s1p - s2p), 0.5 * (s1p + s2p), s1p, s2p]))
         if start < n:
             a0 = self.reconstruct.process(leg_acceleration[:, start:])
             y_act = 0.5 * (s1[start:] - s2[start:])

@@ -9,10 +9,10 @@ import rerun.chunk as rc
 from bench.config import load_config, merge
 from bench.lab.reproduce import reproduce
 
-SHORT = {"experiments": {"discard_s": 0.5,
-                         "broadband": {"period_s": 0.5, "n_realisations": 6, "transient_periods": 1,
-                                       "periods_per_realisation": 2},
-                         "table2": {"period_s": 1.0}},
+from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
+
+SHORT = {"experiments": {"discard_s": 0.5, "broadband": BROADBAND_9S, "table2": {"period_s": 1.0}},
+         "controller": QUICK_CONTROLLER,
          "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}},
          "analysis": {"transmissibility": {"n_points": 2000}}}
 DURATION_S = 2.5  # given as --duration would give it: config.toml must say so
@@ -41,6 +41,10 @@ def test_writes_tables_figures_report_config_and_recording(outcome):
     assert (out / "stabilisation_diagram.png").exists() and (out / "stabilisation_diagram.csv").exists()
     sets = pyuff.UFF(str(out / "broadband_frf.uff")).read_sets()
     assert len(sets) == 24 and sets[0]["func_type"] == 4 and sets[0]["x"].size == 308
+    # The controlled broadband run's accuracy, as the controller measured it, with its schedule.
+    report = (out / "report.md").read_text()
+    assert "## Shaker control" in report and "Run `broadband`: pre-test 9 s, measurement from 12 s of 21 s" in report
+    assert report.count("| theta_z | ") == 1
 
 
 def test_table_schemas(outcome):
@@ -52,7 +56,7 @@ def test_table_schemas(outcome):
                 "experiment_hz", "experiment_std_hz", "experiment_damping_ratio", "experiment_damping_std",
                 "participation", "reason", "as_built_hz", "as_built_damping_ratio"} <= set(m)
         assert m["identified"] == (m["reason"] is None) == (m["experiment_hz"] is not None)
-    assert t1["frf"]["run_length_s"] == 9.0
+    assert t1["frf"]["run_length_s"] == CONTROLLED_BROADBAND_S  # the controller's pre-test, ramp, then 9 s
     t2 = json.loads((out / "table2.json").read_text())
     assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5, "floor"]
     floor = t2["noise_floor_rad"]
@@ -71,6 +75,7 @@ def test_run_rrd_holds_signals_and_spectra(outcome, tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))  # no Rerun analytics files in the user's home
     out, _ = outcome
     paths = {c.entity_path for c in rc.RrdReader(out / "run.rrd").stream().to_chunks()}
-    for entity in ("/signals/legs", "/signals/casing/linear", "/signals/meter/sensors", "/signals/meter/phase",
+    for entity in ("/signals/controller/drive", "/signals/legs", "/signals/casing/linear", "/signals/meter/sensors",
+                   "/signals/meter/phase",
                    "/spectra/psd/casing/estimate", "/spectra/tf/y_cor_a_y/model", "/bench/events"):
         assert entity in paths, (entity, sorted(paths))

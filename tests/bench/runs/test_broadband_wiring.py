@@ -10,6 +10,7 @@ from bench.nodes.frf_codec import decode_frf, encode_frf
 from bench.report.uff import write_frf_uff
 from bench.runs.broadband import FRF_OUTPUTS, PeriodicForces, broadband_plan
 from bench.experiment_params import BroadbandParams
+from bench.runs.programs import run_plan
 from bench.runs.setup import campaign_runs, lab_setup, run_setup
 from estimator.periodic_frf import PeriodicFrf
 from meter.modal import CASING_AXES
@@ -33,11 +34,17 @@ def test_default_schedule_and_run_length():
     assert params.length_s == 216.0 == plan.n_samples / FS
     setup = lab_setup(load_config(), duration_s=10.0)
     runs = {r.name: r for r in campaign_runs(setup)}
-    assert run_setup(setup, runs["broadband"]).duration_s == 216.0
+    assert run_setup(setup, runs["broadband"]).duration_s == 216.0  # open loop: the schedule alone
     assert run_setup(setup, runs["single_y"]) is setup  # the drive-off runs keep --duration
-    # Table 2 runs: the drive's start-up (8 s) and settling (3 s), then whole 19 s periods (rounded up).
-    t2 = run_setup(setup, runs["table2_1"])
-    assert (t2.discard_samples, t2.duration_s) == (11 * 24000, 30.0)
+    # Controlled (the default): the controller's pre-test (36 s), quiet gap (3 s), ramp and corrections
+    # (4 x 3.25 s) come first; the estimator analyses from the measurement segment on.
+    bb_setup, bb_spec = run_plan(setup, runs["broadband"])
+    assert bb_spec.analysis_start == 52 * 24000
+    assert bb_setup.duration_s == 216.0 + 52.0
+    # Table 2 (controlled): the measured part is the run's length rounded up to whole 19 s periods.
+    t2_setup, t2_spec = run_plan(setup, runs["table2_1"])
+    assert t2_spec.measured_periods == 1  # 10 s rounded up
+    assert round(t2_setup.duration_s * 24000) - t2_spec.analysis_start == 19 * 24000
 
 
 def test_period_must_be_whole_samples():
