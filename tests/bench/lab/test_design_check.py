@@ -26,7 +26,8 @@ def _site_psd():
     return f, phi
 
 
-def _run(check, lowpass=LowPassParams()):
+def _run(check, lowpass=None):
+    lowpass = LowPassParams() if lowpass is None else lowpass
     f, phi = _site_psd()
     return check_design(paper_model(PaperModelParams()), f, phi, check, PhaseErrorParams(), lowpass, DriveParams(),
                         DemodulatorParams(), SensorNoiseParams())
