@@ -151,6 +151,13 @@ def table2_spec(shape: ControlSpec, grid: LineGrid, casing_rms: np.ndarray) -> C
     return ControlSpec(*dirs, control_band_hz=shape.control_band_hz)
 
 
+def table2_periods(setup: LabSetup) -> int:
+    """Whole periods a Table 2 run measures: its length less the drive's start-up, rounded up (the same
+    count as an open-loop run's, :func:`bench.runs.setup.run_setup`)."""
+    measured_s = max(setup.duration_s - setup.drive_on_discard_samples / setup.fs_hz, 0.0)
+    return measured_periods(measured_s, setup.table2_grid.period_s)
+
+
 def table2_controller(setup: LabSetup, spec: RunSpec) -> Controller:
     """The closed-loop controller of a controlled Table 2 run: one random-phase realisation (the run's
     seed) on Table 2's designed line grid (``setup.table2_grid``, from the nominal model) to its
@@ -160,7 +167,7 @@ def table2_controller(setup: LabSetup, spec: RunSpec) -> Controller:
     if tgrid is None:
         raise ValueError(f"run {spec.name} is controlled but the config has no Table 2 line grid")
     grid = LineGrid(setup.fs_hz, tgrid.period_samples(setup.fs_hz), tgrid.bins())
-    periods = spec.measured_periods or measured_periods(setup.duration_s, tgrid.period_s)
+    periods = spec.measured_periods or table2_periods(setup)
     shape = setup.experiments.table2_control.spec
     program = table2_program(table2_spec(shape, grid, spec.casing_rms), grid, periods, spec.seed)
     return Controller(program, setup.controller, setup.fs_hz, CasingReconstructor(setup.platform).matrix)
@@ -210,7 +217,7 @@ def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
     if spec.excitation is Excitation.CONTROLLED and not spec.measured_periods:
         # Fixed here, from the length asked for, so that every node builds the same schedule from the
         # run's (controller-length) setup.
-        spec = replace(spec, measured_periods=measured_periods(setup.duration_s, setup.table2_grid.period_s))
+        spec = replace(spec, measured_periods=table2_periods(setup))
     ctl = run_controller(setup, spec)
     return (replace(setup, duration_s=ctl.n_total / setup.fs_hz),
             replace(spec, analysis_start=int(ctl.schedule.measurement)))

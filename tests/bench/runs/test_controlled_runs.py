@@ -14,9 +14,8 @@ from stewart.params import PlatformParams
 from tests.bench.short_schedules import QUICK_CONTROLLER
 from vibration_control import LineGrid
 
-#: Table 2 under the controller on a coarse grid (0.5 Hz lines 5-550 Hz, two measured periods).
-TABLE2_CONTROLLED = {"experiments": {"table2_control": {"program": "controlled", "measured_periods": 2,
-                                                        "f_min_hz": 5.0}},
+#: Table 2 under the controller (the default) on a coarse grid (0.5 Hz lines 5-550 Hz, two measured periods).
+TABLE2_CONTROLLED = {"experiments": {"duration_s": 4.0, "table2": {"period_s": 2.0, "f_min_hz": 5.0}},
                      "controller": QUICK_CONTROLLER}
 
 
@@ -48,7 +47,7 @@ def test_controlled_table2_run_reaches_its_casing_targets_over_the_measured_peri
 
 def test_table2_spec_scales_each_shape_to_its_rms_on_the_grid():
     setup = lab_setup(load_config())
-    grid = LineGrid.spanning(setup.fs_hz, 0.5, 1.0, 550.0)
+    grid = LineGrid.spanning(setup.fs_hz, 0.5, 1.0, 550.0)  # any grid
     rms = np.array([0.01, 0.02, 0.03, 0.1, 0.2, 0.3])
     spec = table2_spec(setup.experiments.table2_control.spec, grid, rms)
     got = np.sqrt(np.sum(spec.psd(grid.f_hz), axis=1) * grid.df_hz)

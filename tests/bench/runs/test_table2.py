@@ -10,6 +10,7 @@ from bench.config import ConfigError, load_config, merge
 from bench.experiment_params import Table2Params
 from bench.lab.executor import run_in_process
 from bench.report.tables import table2
+from bench.runs.programs import run_plan
 from bench.runs.setup import RunKind, campaign_runs, lab_setup, run_setup
 from bench.runs.table2 import design_line_grid
 from meter.drive import DriveParams
@@ -50,7 +51,12 @@ def test_table2_runs_measure_whole_periods_after_the_start_up(duration_s, period
     setup = lab_setup(load_config(), duration_s=duration_s)
     for spec in campaign_runs(setup):
         rs = run_setup(setup, spec)
-        if spec.kind in (RunKind.TABLE2, RunKind.NOISE_FLOOR):
+        if spec.kind is RunKind.TABLE2:  # controlled: the controller's schedule, then the measured periods
+            planned_setup, planned = run_plan(setup, spec)
+            assert planned.measured_periods == periods
+            assert round(planned_setup.duration_s * FS) - planned.analysis_start == 19 * FS * periods
+            assert run_plan(planned_setup, planned) == (planned_setup, planned)  # the nodes get the same plan
+        if spec.kind is RunKind.NOISE_FLOOR:
             # Rounded up: a --duration shorter than a period still measures one whole period.
             assert rs.discard_samples == DRIVE_DISCARD_S * FS
             assert rs.duration_s == DRIVE_DISCARD_S + 19.0 * periods
@@ -64,7 +70,7 @@ def test_noise_floor_run_and_own_noise_per_run():
     assert floor[0].drive_on and np.all(floor[0].force_rms == 0)
     drive_on = [r for r in runs if r.drive_on]
     assert len({r.seed for r in drive_on}) == len(drive_on) == 6  # a noise realisation each
-    assert all(r.excitation == "multisine" for r in runs if r.kind is RunKind.TABLE2)
+    assert all(r.excitation == "controlled" for r in runs if r.kind is RunKind.TABLE2)
 
 
 def test_drive_start_up_sets_the_discard():
@@ -80,8 +86,8 @@ SHORT_RUN = {"experiments": {"discard_s": 0.5, "table2": {"f_max_hz": 120.0}},
 
 @pytest.fixture(scope="module")
 def short_table2():
-    """Experiment 4 and the noise floor, one 19 s period each after a 3.5 s start-up, lines 1-120 Hz
-    (the Coriolis mode, 42 Hz, inside; the drive at 88 Hz)."""
+    """Experiment 4 (controlled) and the noise floor, one 19 s period each (the floor after a 3.5 s
+    start-up), lines 1-120 Hz (the Coriolis mode, 42 Hz, inside; the drive at 88 Hz)."""
     cfg = merge(load_config(), SHORT_RUN)
     setup = lab_setup(cfg, duration_s=2.0)
     runs = {r.name: r for r in campaign_runs(setup)}
@@ -91,7 +97,10 @@ def short_table2():
 
 def test_line_form_agrees_with_the_welch_form(short_table2):
     setup, (exp4, floor) = short_table2
-    assert exp4.duration_s == 3.5 + 19.0 and exp4.estimate.lines.n_periods == 1
+    # Controlled: the controller's pre-test, ramp and corrections, then one measured 19 s period.
+    sch = exp4.control["schedule"]
+    assert exp4.duration_s * FS == sch["end"] and sch["end"] - sch["measurement"] == 19 * FS
+    assert exp4.estimate.lines.n_periods == 1 and floor.duration_s == 3.5 + 19.0
     row = table2(setup, [exp4], floor)["experiments"][0]
     # Three lines per half-power bandwidth: the line sum and the Welch integral agree to ~1 % (the full
     # campaign: 0.992 ... 1.006); 2 % stated.
