@@ -44,7 +44,7 @@ def test_writes_tables_figures_report_config_and_recording(outcome):
     # The controlled broadband run's accuracy, as the controller measured it, with its schedule.
     report = (out / "report.md").read_text()
     assert "## Shaker control" in report and "Run `broadband`: pre-test 9 s, measurement from 12 s of 21 s" in report
-    assert report.count("| theta_z | ") == 1
+    assert report.count("| theta_z | ") == 6  # the controlled runs: broadband and the five of Table 2
 
 
 def test_table_schemas(outcome):
@@ -65,9 +65,12 @@ def test_table_schemas(outcome):
                 "model_lines_rms_rad", "lines_vs_welch", "run_length_s", "measured_norm", "model_norm",
                 "paper_measured_norm", "paper_model_norm"} <= set(e)
         assert e["model_with_floor_rad"] == pytest.approx((e["model_rms_rad"] ** 2 + floor**2) ** 0.5)
-        assert e["run_length_s"] == 4.5  # 3.5 s start-up and settling + one 1 s period
+    # The noise floor: 3.5 s start-up and settling + one 2 s period; the controlled runs also have the
+    # controller's pre-test, quiet gap and ramp before their measured period.
+    assert t2["experiments"][-1]["run_length_s"] == 5.5
+    assert all(e["run_length_s"] > 9.0 + 2.0 for e in t2["experiments"][:-1])
     assert t2["experiments"][-1]["measured_rms_rad"] == floor
-    assert t2["line_grid"]["period_s"] == 1.0
+    assert t2["line_grid"]["period_s"] == 2.0
     assert t2["experiments"][0]["measured_norm"] == 1.0
 
 
