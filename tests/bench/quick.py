@@ -5,7 +5,9 @@ and Table 2's multi-sine has a 19 s period, so a Table 2 run lasts at least 30 s
 a 1 s chirp record, 0.5 s settling and 0.5 Hz lines from 5 Hz (2 s period); the quick controller of tests/bench/short_schedules.py for the controlled Table 2 runs.
 """
 
-QUICK_DRIVE_ON = {"experiments": {"table2": {"period_s": 2.0, "f_min_hz": 5.0}},
+from tests.bench.short_schedules import QUICK_CONTROLLER
+
+QUICK_DRIVE_ON = {"experiments": {"table2": {"period_s": 2.0, "f_min_hz": 5.0}}, "controller": QUICK_CONTROLLER,
                   "meter": {"drive": {"sweep_time_s": 0.5, "ring_time_s": 0.5, "settle_time_s": 0.5}}}
 
 

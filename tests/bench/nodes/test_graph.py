@@ -83,16 +83,27 @@ def test_the_nodes_publish_exactly_the_graphs_streams(drive_on):
     spec = next(s for s in campaign_runs(setup) if s.drive_on is drive_on)
     with InProcessExecutor(cfg) as ex:
         seen: dict[str, int] = {}
-        subs = [ex.subscriber(s.node, s.name, on_block=lambda b, p=s.path: seen.__setitem__(p, seen.get(p, 0) + 1))
-                for s in g.GRAPH.streams]
+        samples: dict[str, int] = {}
+
+        def count(block, path):
+            seen[path] = seen.get(path, 0) + 1
+            samples[path] = samples.get(path, 0) + block.data.shape[1]
+
+        subs = [ex.subscriber(s.node, s.name, on_block=lambda b, p=s.path: count(b, p)) for s in g.GRAPH.streams]
         result = ex(setup, spec)
         for sub in subs:
             sub.close()
     want = {s.path for s in g.GRAPH.streams if s.when.applies(drive_on)}
     assert set(seen) == want
+    # Every sample once; a controlled run's blocks follow the drive as the controller releases it (at most
+    # block_size each), an open-loop run's are block_size.
+    rates = g.StreamRates(setup.fs_hz, setup.demodulator.output_decimation)
     n_blocks = -(-result.n_samples // setup.block_size)
     for path in want - {"estimator/psd"}:
-        assert seen[path] == n_blocks, path
+        assert samples[path] == rates.samples(g.GRAPH.stream(path), result.n_samples), path
+        assert seen[path] >= n_blocks, path
+        if not drive_on:
+            assert seen[path] == n_blocks, path
     assert seen["estimator/psd"] >= 1
 
 
