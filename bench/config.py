@@ -37,8 +37,11 @@ import tomlkit
 
 import paramdoc
 from bench.recording.params import RerunParams
+from bench.compare_params import DesignCheckParams
 from bench.experiment_params import ExperimentsParams
+from bench.site_params import SiteSectionParams
 from bench.transport.params import TransportParams
+from estimator.design_optimisation import OptimiseParams
 from estimator.mode_matching import MatchingParams
 from estimator.polymax import PolymaxParams
 from estimator.rms_error import PhaseErrorParams
@@ -76,7 +79,8 @@ class ConfigError(BadInput, ValueError):
 @dataclass(frozen=True)
 class AnalysisParams:
     """Model-side analysis of any meter model: transmissibility (Eq. 25-28, Fig. 5-6), the RMS phase error
-    of Eq. 29/33, the origin sweep of Fig. 11b and the vibration-criterion spectra.
+    of Eq. 29/33, the origin sweep of Fig. 11b, the vibration-criterion spectra and the design comparison
+    and optimisation (``bench compare``).
 
     SI units: m, s, kg/s; frequencies in Hz.
     """
@@ -85,6 +89,8 @@ class AnalysisParams:
     transmissibility: FrequencyGridParams = table(FrequencyGridParams)
     origin_sweep: OriginSweepParams = table(OriginSweepParams)
     vc: VcSpectrumParams = table(VcSpectrumParams)
+    optimise: OptimiseParams = table(OptimiseParams)
+    design_check: DesignCheckParams = table(DesignCheckParams)
 
 
 @documented
@@ -155,6 +161,7 @@ class BenchConfig:
     meter: MeterParams = table(MeterParams)
     model: ModelParams = table(ModelParams)
     rerun: RerunParams = table(RerunParams)
+    site: SiteSectionParams = table(SiteSectionParams)
     platform: PlatformParams = table(PlatformParams)
     excitation: ExcitationParams = table(ExcitationParams)
     transport: TransportParams = table(TransportParams)
@@ -170,6 +177,7 @@ DEFAULT_FILES: dict[str, tuple[str, ...]] = {
     "meter.toml": ("meter",),
     "model.toml": ("model",),
     "rerun.toml": ("rerun",),
+    "site.toml": ("site",),
     "stewart.toml": ("platform", "excitation"),
     "transport.toml": ("transport",),
 }

@@ -11,7 +11,9 @@ Back-pressure holds only for consumer stalls shorter than the link lease (``tran
 a receive thread that stays blocked longer makes zenoh close the link, and the blocks in flight are
 lost; the subscriber then reports the gap. A node's streams go through the bench's private data router
 (back-pressure among the nodes alone); with ``monitor``, a best-effort copy (DROP, DATA_LOW) goes to
-the public router for observers (``docs/topics.md``, "Observers").
+the public router for observers (``docs/topics.md``, "Observers"), and a monitor-rate copy
+(:class:`MonitorCopy`, ``cmfm/<bench>/<node>/monitor/<stream>``: decimated, so that observers need not
+decode every full-rate block).
 """
 
 from __future__ import annotations
@@ -129,6 +131,83 @@ class BlockPublisher:
         self.close()
 
 
+class MonitorCopy:
+    """The monitor-rate copy of one stream, for observers: the samples whose absolute index is a multiple
+    of ``decimation`` (the Rerun view's rule, so the kept set does not depend on the block size), as a
+    stream of its own (key :func:`bench.transport.keys.monitor_of`, rate fs / decimation, its own
+    ``seq``), put with congestion control DROP and priority DATA_LOW: it never waits.
+
+    Kept samples are sent in blocks of ``batch`` samples (an observer's cost is per block), and at once
+    for a block flagged ``last`` or on :meth:`close`; with ``decimation`` 1 (a spectrum) every block is
+    copied whole as it comes. At most ``batch`` samples per channel are held.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+        Where observers are (the node's public session).
+    key : str
+        The full-rate stream's key.
+    channels, units, fs_hz, meta, first_sample, producer
+        As for the full-rate stream (:class:`BlockPublisher`).
+    decimation : int
+        Keep every ``decimation``-th sample (1: every block whole, e.g. a spectrum).
+    batch : int
+        Samples per monitor block (``[transport] monitor_block_samples``).
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, channels: Sequence[str], units: Sequence[str],
+                 fs_hz: float, decimation: int, batch: int, *, meta: Mapping[str, Any] | None = None,
+                 first_sample: int = 0, producer: str = ""):
+        for name, value in (("decimation", decimation), ("block samples", batch)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"monitor {name} must be an integer >= 1, got {value!r}")
+        self.decimation = decimation
+        self.batch = batch
+        self.key = keys.monitor_of(key)
+        self._held: list[np.ndarray] = []
+        self._n_held = 0
+        self._meta: Mapping[str, Any] | None = None
+        self._pub = session.declare_publisher(self.key, congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=zenoh.Priority.DATA_LOW)
+        try:
+            self._blocks = BlockPublisher(self.key, channels, units, fs_hz / decimation, self._pub.put, meta=meta,
+                                          first_sample=-(-int(first_sample) // decimation), producer=producer)
+        except BaseException:
+            self._pub.undeclare()
+            raise
+
+    def put(self, data: np.ndarray, first_sample: int, meta: Mapping[str, Any] | None = None) -> None:
+        """Copy the kept samples of the full-rate block ``data`` starting at absolute sample ``first_sample``."""
+        d = self.decimation
+        if d == 1:
+            self._blocks.put(data, meta=meta)
+            return
+        first = (-first_sample) % d
+        if first < data.shape[1]:
+            kept = data[:, first::d]
+            self._held.append(kept)
+            self._n_held += kept.shape[1]
+        if meta:
+            self._meta = {**(self._meta or {}), **meta}
+        if self._n_held >= self.batch or (meta and meta.get("last") is True):
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the held samples now (one block)."""
+        if self._n_held:
+            data = self._held[0] if len(self._held) == 1 else np.concatenate(self._held, axis=1)
+            self._blocks.put(data, meta=self._meta)
+        self._held, self._n_held, self._meta = [], 0, None
+
+    def close(self) -> None:
+        """Send what is held, then undeclare (idempotent)."""
+        if self._pub is not None:
+            self.flush()
+            self._blocks.close()
+            self._pub.undeclare()
+            self._pub = None
+
+
 class StreamPublisher(BlockPublisher):
     """Publish a sample stream on one zenoh key: blocks of shape (n_channels, n_samples).
 
@@ -140,6 +219,10 @@ class StreamPublisher(BlockPublisher):
     "Observers"): every block, encoded once, is also put there, under the same key, with congestion
     control DROP and priority DATA_LOW, for outside observers. That copy never waits: a slow observer
     loses blocks (its subscriber reports the gap), the data path does not notice.
+
+    Every stream also has a monitor-rate copy (:class:`MonitorCopy`, every ``monitor_decimation``-th
+    sample in blocks of ``monitor_block_samples``, defaults from ``params``) on ``monitor`` (or,
+    without one, on ``session``).
     """
 
     def __init__(
@@ -154,33 +237,50 @@ class StreamPublisher(BlockPublisher):
         first_sample: int = 0,
         params: TransportParams | None = None,
         monitor: zenoh.Session | None = None,
+        monitor_decimation: int | None = None,
+        monitor_block_samples: int | None = None,
     ):
         self.params = params or TransportParams()
+        decimation = self.params.monitor_decimation if monitor_decimation is None else monitor_decimation
         pub = session.declare_publisher(
             str(key),
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
-        mon = None
-        send = pub.put
+        mon = copy = None
+        full = pub.put
         try:
             if monitor is not None:
                 mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
                                                 priority=zenoh.Priority.DATA_LOW)
 
-                def send(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
+                def full(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
                     _data(payload)
                     _mon(payload)
 
-            super().__init__(key, channels, units, fs_hz, send, meta=meta, first_sample=first_sample,
-                             producer=str(session.zid()))
+            producer = str(session.zid())
+            batch = self.params.monitor_block_samples if monitor_block_samples is None else monitor_block_samples
+            copy = MonitorCopy(monitor if monitor is not None else session, str(key), channels, units, fs_hz,
+                               decimation, batch, meta=meta, first_sample=first_sample, producer=producer)
+            super().__init__(key, channels, units, fs_hz, full, meta=meta, first_sample=first_sample,
+                             producer=producer)
         except BaseException:
             pub.undeclare()
             if mon is not None:
                 mon.undeclare()
+            if copy is not None:
+                copy.close()
             raise
         self._pub = pub
         self._mon = mon
+        self._copy = copy
+
+    def put(self, data: np.ndarray, *, meta: Mapping[str, Any] | None = None) -> int:
+        """:meth:`BlockPublisher.put`, then the block's monitor-rate copy (never waits)."""
+        first = self.next_sample
+        seq = super().put(data, meta=meta)
+        self._copy.put(np.asarray(data, dtype=np.float64), first, meta)
+        return seq
 
     @property
     def matching(self) -> bool:
@@ -205,6 +305,9 @@ class StreamPublisher(BlockPublisher):
         if self._mon is not None:
             self._mon.undeclare()
             self._mon = None
+        if self._copy is not None:
+            self._copy.close()
+            self._copy = None
 
 
 @dataclass

@@ -27,8 +27,9 @@ from bench.transport.codec import Fault, encode_block
 from bench.transport.node import CommandError, alive_nodes, call, get_status
 from bench.transport.session import open_session
 from bench.transport.testing import free_port
+from tests.bench.quick import with_quick_drive_on
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}}
+SHORT = with_quick_drive_on({"experiments": {"duration_s": 2.5, "discard_s": 0.5}})
 HANG_S = 120.0
 """Hang guard only (queries, process start and exit): no test here asserts a duration."""
 
@@ -192,7 +193,7 @@ def _with(cfg, section, key, value=None):
     ({"config_toml": ("experiments", "bogus = 1")}, "unknown config key 'experiments.bogus'"),
     ({"duration_s": -1.0}, "duration_s.*must be positive, got -1.0"),
     ({"config_toml": ("excitation.random", "f_high_hz", 13000.0)}, "f_high_hz = 13000.0 Hz is not below Nyquist"),
-    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of 'single', 'broadband', 'table2', got 'bogus'"),
+    ({"spec": {"kind": "bogus"}}, "spec.kind must be one of 'single', 'broadband', 'table2', 'noise_floor', got 'bogus'"),
     ({"spec": {"force_rms": [1.0, 2.0]}}, "spec.force_rms must be null or 6 finite non-negative numbers"),
     ({"block_size": 0}, "block_size must be a positive integer, got 0"),
     ({"run_id": ""}, "run_id must be a string"),

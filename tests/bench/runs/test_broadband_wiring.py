@@ -35,13 +35,16 @@ def test_default_schedule_and_run_length():
     setup = lab_setup(load_config(), duration_s=10.0)
     runs = {r.name: r for r in campaign_runs(setup)}
     assert run_setup(setup, runs["broadband"]).duration_s == 216.0  # open loop: the schedule alone
-    assert run_setup(setup, runs["table2_1"]) is setup  # the other runs keep --duration
+    assert run_setup(setup, runs["single_y"]) is setup  # the drive-off runs keep --duration
+    # Table 2 runs: the drive's start-up (8 s) and settling (3 s), then whole 19 s periods (rounded up).
+    t2 = run_setup(setup, runs["table2_1"])
+    assert (t2.discard_samples, t2.duration_s) == (11 * 24000, 30.0)
     # Controlled (the default): the controller's pre-test (36 s), quiet gap (3 s), ramp and corrections
     # (4 x 3.25 s) come first; the estimator analyses from the measurement segment on.
     bb_setup, bb_spec = run_plan(setup, runs["broadband"])
     assert bb_spec.analysis_start == 52 * 24000
     assert bb_setup.duration_s == 216.0 + 52.0
-    assert run_plan(setup, runs["table2_1"]) == (setup, runs["table2_1"])
+    assert run_plan(setup, runs["table2_1"]) == (t2, runs["table2_1"])  # open loop: as run_setup
 
 
 def test_period_must_be_whole_samples():

@@ -12,7 +12,11 @@ from bench.config import load_config, merge
 
 from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
 
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5}, "controller": QUICK_CONTROLLER}
+#: Reduced: 1 s multi-sine period (1 Hz lines), a 2 s drive start-up and 1.5 s settling (drive-on runs
+#: 4.5 s: the start-up, then one whole period); the quick controller for the broadband run.
+SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5, "table2": {"period_s": 1.0}},
+         "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}},
+         "controller": QUICK_CONTROLLER}
 
 
 def _short_setup(block_size, overrides=None):
@@ -53,7 +57,7 @@ def test_measured_rms_grows_in_proportion_to_the_disturbance():
     base = next(r for r in campaign_runs(setup) if r.name == "table2_4")
     out = []
     for scale in (1.0, 3.0):
-        spec = dataclasses.replace(base, force_rms=base.force_rms * scale)
+        spec = dataclasses.replace(base, casing_rms=base.casing_rms * scale)
         out.append(table2(setup, [run_in_process(setup, spec)])["experiments"][0])
     # Same seeds: the vibration part scales exactly; the sensor-noise floor (~5e-4 rad) does not.
     ratio = out[1]["measured_rms_rad"] / out[0]["measured_rms_rad"]
@@ -84,7 +88,16 @@ def test_full_campaign_meets_the_acceptance_criteria():
     for row in t1["modes"]:
         assert row["experiment_hz"] == pytest.approx(row["as_built_hz"], rel=0.003), row
         assert row["experiment_damping_ratio"] == pytest.approx(row["as_built_damping_ratio"], rel=0.2), row
-    rows = t2["experiments"]
-    for r in rows[1:]:
-        assert r["model_rms_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.10), r
-    assert rows[0]["model_norm"] < 0.5 * rows[0]["measured_norm"]
+    rows = [r for r in t2["experiments"] if r["experiment"] != "floor"]
+    assert [r["experiment"] for r in rows] == [1, 2, 3, 4, 5]
+    # Issue 9 section 3's acceptance: the model with the measured floor within 5 % for all five, the model
+    # alone within 5 % for experiments 3-5, both normalised columns within 10 % of the paper's; and
+    # experiment 1 noise-limited (model about 0.2 of measured), Eq. 29's line form beside the Welch form.
+    for r in rows:
+        assert r["model_with_floor_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.05), r
+        assert r["measured_norm"] == pytest.approx(r["paper_measured_norm"], rel=0.10), r
+        assert r["model_norm"] == pytest.approx(r["paper_model_norm"], rel=0.10), r
+        assert r["lines_vs_welch"] == pytest.approx(1.0, abs=0.02), r
+    for r in rows[2:]:
+        assert r["model_rms_rad"] == pytest.approx(r["measured_rms_rad"], rel=0.05), r
+    assert rows[0]["model_rms_rad"] / rows[0]["measured_rms_rad"] == pytest.approx(0.2, abs=0.05)
