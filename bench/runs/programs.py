@@ -219,6 +219,8 @@ def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
         # run's (controller-length) setup.
         spec = replace(spec, measured_periods=table2_periods(setup))
     ctl = run_controller(setup, spec)
+    if spec.drive_on:  # the meter's drive start-up is left out too (it ends long before the measurement)
+        setup = replace(setup, discard_samples=setup.drive_on_discard_samples)
     return (replace(setup, duration_s=ctl.n_total / setup.fs_hz),
             replace(spec, analysis_start=int(ctl.schedule.measurement)))
 
