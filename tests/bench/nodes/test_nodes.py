@@ -15,6 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from bench.lab.executor import run_in_process
+from bench.runs.programs import run_plan
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.cli.nodes import register
 from bench.config import ConfigError, dumps, load_config, merge
@@ -103,7 +104,9 @@ def test_run_through_nodes_equals_in_process(bench_a, name):
         rows = [table2(setup, [r])["experiments"][0] for r in (result, local)]
         for key in ("measured_rms_rad", "model_rms_rad", "a_z_rms_m_s2", "drive_amplitude_m"):
             assert rows[0][key] == pytest.approx(rows[1][key], rel=1e-9, abs=0), key
-    assert sum(done) == result.n_samples == 60000
+    planned, _ = run_plan(setup, runs[name])  # table2_4 is controlled: the controller's schedule sets its length
+    assert sum(done) == result.n_samples == round(planned.duration_s * setup.fs_hz)
+    assert result.n_samples == (60000 if name == "single_y" else 420000)
     assert result.times.excitation_platform > 0 and result.times.meter > 0 and result.times.estimator > 0
     if name == "table2_4":
         assert result.estimate.n_delta_phi > 0 and np.isfinite(result.estimate.delta_phi_rms_rad)
