@@ -264,8 +264,12 @@ class Table2Translation(DirectionSpec):
     """Shape of a translation's target PSD in a controlled Table 2 run; each experiment scales it to its
     RMS (``[experiments.table2]``); levels are relative."""
 
-    frequencies_hz: tuple = param([1.0, 20.0, 200.0, 550.0], "Hz", "Breakpoint frequencies of the PSD shape.")
-    levels: tuple = param([0.05, 1.0, 1.0, 0.25], "-", "Relative PSD at the breakpoints (log-log between them).")
+    frequencies_hz: tuple = param(
+        [1.0, 550.0], "Hz", "Breakpoint frequencies of the PSD shape (Section 4.3: the multi-sine's 1-550 Hz).")
+    levels: tuple = param(
+        [1.0, 1.0], "-", "Relative PSD at the breakpoints (log-log between them). Flat: the paper gives no "
+        "shape for its multi-sine (Fig. 10 shows the platform's response, not a target), and the unpublished "
+        "a_y scale of [experiments.table2] was set with a flat casing spectrum.")
     tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
     abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
     rms_limit: float = param(

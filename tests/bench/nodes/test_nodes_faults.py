@@ -18,7 +18,7 @@ from click.testing import CliRunner
 
 from bench.lab.executor import run_in_process
 from bench.runs.programs import run_program
-from bench.runs.setup import campaign_runs, lab_setup, make_platform_stage
+from bench.runs.setup import run_setup, campaign_runs, lab_setup, make_platform_stage
 from bench.cli.nodes import register
 from bench.config import dumps
 from bench.lab.node_executor import NodeExecutor, RunIncomplete
@@ -37,7 +37,9 @@ LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s
 
 @pytest.fixture(scope="module")
 def rt_bench():
-    cfg = short_cfg()
+    # Table 2 open loop: these tests are about the transport's faults; their run lengths and block
+    # counts are the config's (the controlled runs are tested in test_nodes.py and tests/bench/runs).
+    cfg = short_cfg(experiments={"table2": {"excitation": "multisine"}})
     setup = lab_setup(cfg)
     # identities=False: the gap test injects the platform stream itself
     with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True, identities=False) as ex:
@@ -110,7 +112,7 @@ def test_observer_stalled_for_1_6_s_loses_blocks_but_the_run_is_unharmed(rt_benc
     # stalls is dropped for it (a gap it reports when later blocks come). The nodes' data path does not
     # notice, and the observer does not lose its link (10 s lease).
     before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S)["subscribers"] for n in ("meter", "estimator")}
-    n_blocks = int(round(setup.duration_s * setup.fs_hz)) // setup.block_size
+    n_blocks = int(round(run_setup(setup, runs["table2_2"]).duration_s * setup.fs_hz)) // setup.block_size
     with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
         result = ex(setup, runs["table2_2"])
         deadline = time.monotonic() + HANG_S
