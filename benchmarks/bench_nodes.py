@@ -48,10 +48,15 @@ def vm_hwm_mib(pid: int) -> float:
     raise RuntimeError(f"no VmHWM for pid {pid}")
 
 
+BLOCK_SIZE: int | None = None  # --block-size: [experiments] block_size for every measurement
+
+
 def bench_cfg(duration_s: float | None = None):
     over = {"transport": {"rendezvous": f"tcp/127.0.0.1:{free_port()}"}}
+    if BLOCK_SIZE is not None:
+        over["experiments"] = {"block_size": BLOCK_SIZE}
     if duration_s is not None:
-        over["experiments"] = {"duration_s": duration_s}
+        over.setdefault("experiments", {})["duration_s"] = duration_s
     return merge(load_config(), over)
 
 
@@ -176,7 +181,10 @@ def main() -> None:
     ap.add_argument("--tap-streams", choices=("monitor", "full"), default="monitor",
                     help="the taps subscribe to the platform's monitor-rate or full-rate streams")
     ap.add_argument("--memory-runs", default="60,600", help="run lengths of the memory measurement [s] ('' skips)")
+    ap.add_argument("--block-size", type=int, default=None, help="[experiments] block_size (default: config)")
     args = ap.parse_args()
+    global BLOCK_SIZE
+    BLOCK_SIZE = args.block_size
     campaign_comparison(args.duration)
     if args.taps:
         tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
