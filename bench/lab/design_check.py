@@ -12,6 +12,8 @@ is reduced to running sums block by block.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -21,7 +23,7 @@ from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from meter.as_built import SensorNoiseParams
 from meter.coriolis_modes import sensitivity_harmonic
 from meter.demodulator import DemodulatorParams
-from meter.drive import DriveParams
+from meter.drive import DriveParams, startup_samples
 from meter.instrument import MeterInstrument
 from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
@@ -96,7 +98,8 @@ def check_design(
     s = sensitivity_harmonic(model)
     noise = sensors if check.sensor_noise else replace(sensors, noise_asd_m_per_rthz=0.0)
     inst = MeterInstrument(model, drive, lowpass, demodulator, noise, fs, s)
-    start = int(round(check.discard_s * fs))
+    # The drive's start-up (sweep, ring-down) and settling are left out as well as discard_s.
+    start = max(int(round(check.discard_s * fs)), startup_samples(drive, fs) + math.ceil(drive.settle_time_s * fs))
     total = start + int(round(check.duration_s * fs))
     n_kept, acc, acc2 = 0, 0.0, 0.0
     pos = 0
