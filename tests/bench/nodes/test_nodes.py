@@ -1,5 +1,6 @@
 """The campaign through the node processes: identical results, malformed input, invalid commands, isolation."""
 
+from dataclasses import replace
 import copy
 import os
 import subprocess
@@ -16,7 +17,7 @@ from click.testing import CliRunner
 
 from bench.lab.executor import run_in_process
 from bench.runs.programs import run_plan
-from bench.runs.setup import campaign_runs, lab_setup
+from bench.runs.setup import campaign_runs, lab_setup, run_setup
 from bench.cli.nodes import register
 from bench.config import ConfigError, dumps, load_config, merge
 from bench.lab.node_executor import NodeExecutor, RunIncomplete
@@ -211,10 +212,12 @@ def test_bad_start_run_is_refused_with_a_clear_error(bench_a, change, message):
         if k == "config_toml" and v is not None:
             v = _with(setup.cfg, *v)
         payload[k] = {**payload[k], **v} if isinstance(v, dict) else v
-    for node in ("estimator", "meter", "platform"):
+    for node in GRAPH.node_names:
         with pytest.raises(CommandError, match=message):
             call(ex.session, ex.bench, node, "start_run", payload, timeout_s=HANG_S)
-    assert set(GRAPH.node_names) <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
+    # Still up: every node answers its status (a liveliness query can miss tokens under load).
+    for node in GRAPH.node_names:
+        assert get_status(ex.session, ex.bench, node, timeout_s=HANG_S)["node"] == node
 
 
 def test_a_run_at_another_sample_rate_than_the_nodes_is_refused(bench_a):
@@ -368,17 +371,20 @@ def test_rerun_bridge_records_the_streams_of_a_run(bench_a, tmp_path, monkeypatc
     ex, setup, runs = bench_a
     path = tmp_path / "up.rrd"
     record = partial(ex.subscriber, complete=True)  # as bench reproduce records: on the data path, every block
+    spec = replace(runs["table2_1"], excitation="multisine")  # open loop: blocks of block_size
+    n_blocks = -(-int(round(run_setup(setup, spec).duration_s * setup.fs_hz)) // setup.block_size)
     with RerunBridge(record, ex.bench, ex.rates, rerun_params(ex.cfg), rrd_path=path, live=False) as bridge:
-        ex(setup, runs["table2_1"])
+        ex(setup, spec)
         deadline = time.monotonic() + HANG_S
-        # 25 blocks on each time stream the graph shows (drive on: all seven, the controller's drive
+        # n_blocks on each time stream the graph shows (drive on: all seven, the controller's drive
         # included), and the final PSD (runs shorter than 20 averages)
         n_time = sum(1 for s in GRAPH.streams if s.rerun and s.rate is not Rate.SPECTRUM)
         assert n_time == 7
-        while bridge.blocks < n_time * 25 + 1:
-            assert time.monotonic() < deadline, f"the bridge recorded {bridge.blocks} of {n_time * 25 + 1} blocks"
+        want = n_time * n_blocks + 1
+        while bridge.blocks < want:
+            assert time.monotonic() < deadline, f"the bridge recorded {bridge.blocks} of {want} blocks"
             time.sleep(0.05)
-        assert bridge.blocks == n_time * 25 + 1
+        assert bridge.blocks == want
     entities = {c.entity_path for c in rc.RrdReader(path).stream().to_chunks()}
     for e in ("signals/controller/drive", "signals/legs", "signals/casing/linear", "signals/meter/sensors", "signals/meter/phase",
               "signals/meter/flow", "signals/meter/drive", "signals/meter/casing_accelerometers/linear"):

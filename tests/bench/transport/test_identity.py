@@ -6,6 +6,7 @@ Process level, against a default (launched) bench: the forged-block, wrong-``run
 command-capture probes of issue 8 fail, and the run's numbers equal a clean in-process run's.
 """
 
+from dataclasses import replace
 import json
 import threading
 import time
@@ -19,7 +20,7 @@ from bench.config import load_config, merge
 from bench.lab.executor import InProcessExecutor, run_in_process
 from bench.lab.node_executor import NodeExecutor
 from bench.nodes.graph import GRAPH
-from bench.runs.setup import campaign_runs, lab_setup
+from bench.runs.setup import campaign_runs, lab_setup, run_setup
 from bench.transport import keys
 from bench.transport.codec import Fault, decode_block, encode_block
 from bench.transport.node import get_status
@@ -179,7 +180,7 @@ class Forger:
 
 def test_forged_and_wrong_run_id_blocks_do_not_reach_a_default_bench(default_bench):
     ex, setup, runs = default_bench
-    spec = runs["table2_1"]
+    spec = replace(runs["table2_1"], excitation="multisine")  # open loop: the config's block count
     key = keys.stream(ex.bench, "platform", "casing")
     before = get_status(ex.session, ex.bench, "meter")["subscribers"].get(key, {"received": 0})
     forger = Forger(ex)
@@ -191,7 +192,7 @@ def test_forged_and_wrong_run_id_blocks_do_not_reach_a_default_bench(default_ben
     assert_same_result(result, run_in_process(setup, spec))  # peaks of 7e-6 m, not 3e-2 m
     after = get_status(ex.session, ex.bench, "meter")["subscribers"][key]
     # The router dropped every forged put: the meter received exactly the platform's blocks.
-    n_blocks = -(-int(round(setup.duration_s * setup.fs_hz)) // setup.block_size)
+    n_blocks = -(-int(round(run_setup(setup, spec).duration_s * setup.fs_hz)) // setup.block_size)
     assert after["received"] - before["received"] == n_blocks and after["rejected_total"] == 0
 
 

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from bench.nodes.graph import GRAPH
+
 ROOT = Path(__file__).resolve().parents[3]
 PY = sys.executable
 
@@ -118,7 +120,8 @@ def test_a_two_namespace_run_with_tls_and_acl(two_namespaces, tmp_path):
         files[role].write_text(json.dumps(role_config(role, bench, ep, tmp_path / "ca.pem",
                                                       tmp_path / f"{role}.pem", tmp_path / f"{role}.key")))
     cfg = tmp_path / "bench.toml"
-    cfg.write_text('[experiments]\nduration_s = 2.5\ndiscard_s = 0.5\n')
+    # Table 2 open loop: this test is about the links' security, not the controller (a 36 s pre-test).
+    cfg.write_text('[experiments]\nduration_s = 2.5\ndiscard_s = 0.5\n[experiments.table2]\nexcitation = "multisine"\n')
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     procs = []
 
@@ -131,7 +134,7 @@ def test_a_two_namespace_run_with_tls_and_acl(two_namespaces, tmp_path):
     try:
         start(ns_a, [PY, "-m", "bench.transport.router", "--bench", bench, "--zenoh-config", str(files["router"]),
                      "--listen", ep])
-        for name in ("estimator", "meter", "platform"):
+        for name in GRAPH.node_names:
             start(ns_b, [PY, "-m", "bench.nodes", name, "--bench", bench, "--zenoh-config", str(files["node"]),
                          "--config", str(cfg)])
         script = textwrap.dedent(f"""
