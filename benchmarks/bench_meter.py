@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy loads OpenBLAS, as the CLI does)
 import numpy as np
 from scipy import signal
 
