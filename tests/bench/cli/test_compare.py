@@ -10,7 +10,7 @@ from bench.cli.main import main
 from bench.readers.psd_files import write_psd_csv
 from estimator.design_metrics import step_response_time_s
 from meter.lowpass import LowPassParams
-from tests.bench.site.synthetic import casing_motion, volts, write_map, write_npz, write_tdms
+from tests.bench.site.synthetic import casing_motion, volts, write_map, write_npz, write_psd_uff, write_tdms
 
 
 def _toml(path, text):
@@ -202,8 +202,6 @@ def test_site_recording_gives_bench_sites_numbers(tmp_path, capsys, fmt):
 def test_site_recording_assumptions_and_uff_psd(tmp_path, capsys):
     """A map that measures the translations only: compare reports the assumed directions as bench site does;
     a UFF 58 PSD gives the CSV form's numbers."""
-    import pyuff
-
     fs = 4800.0
     rec = write_npz(tmp_path / "rec.npz", volts(casing_motion(int(20 * fs), fs, seed=9)), fs)
     cmap = write_map(tmp_path / "map.toml", measured=["a_x", "a_y", "a_z"])
@@ -212,13 +210,7 @@ def test_site_recording_assumptions_and_uff_psd(tmp_path, capsys):
     phi[1] = 1e-7 / (1 + (f / 50) ** 2)
     phi[3] = 1e-5
     write_psd_csv(tmp_path / "p.csv", f, phi)
-    sets = [pyuff.prepare_58(binary=0, id1=f"PSD {a}", id2="", id3="", id4="", id5="", func_type=9, rsp_node=1,
-                             rsp_dir=k + 1, ref_node=1, ref_dir=k + 1, abscissa_spec_data_type=18,
-                             abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12,
-                             ordinate_axis_units_lab="(m/s^2)^2/Hz", orddenom_spec_data_type=0,
-                             orddenom_axis_units_lab="", data=phi[k], x=f)
-            for k, a in ((1, "a_y"), (3, "alpha_Rx"))]
-    pyuff.UFF(str(tmp_path / "p.uff")).write_sets(sets, mode="overwrite")
+    write_psd_uff(tmp_path / "p.uff", f, phi, {1: "a_y", 3: "alpha_Rx"})
     a, b = _toml(tmp_path / "a.toml", ""), _toml(tmp_path / "b.toml", '[model]\nname = "fem"\n')
     out = tmp_path / "c"
     assert main(["compare", a, b, "--site", str(rec), "--map", str(cmap), "--out", str(out)]) == 0

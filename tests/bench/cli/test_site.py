@@ -17,7 +17,7 @@ from estimator.rms_error import PhaseErrorParams, rms_phase_error
 from estimator.site_assessment import SiteParams
 from meter.lowpass import LowPassParams
 from meter.paper_model import PaperModelParams, paper_model
-from tests.bench.site.synthetic import casing_motion, volts, write_map, write_npz
+from tests.bench.site.synthetic import casing_motion, volts, write_map, write_npz, write_psd_uff
 
 FS = 4800.0
 
@@ -177,8 +177,6 @@ def test_verify_closure_within_5_percent(tmp_path, capsys):
 
 
 def test_psd_as_uff58_equals_the_csv_form(tmp_path, capsys):
-    import pyuff
-
     from bench.readers.psd_files import write_psd_csv
 
     f = np.arange(1.0, 500.0, 0.5)
@@ -186,13 +184,7 @@ def test_psd_as_uff58_equals_the_csv_form(tmp_path, capsys):
     phi[1] = 1e-7 / (1 + (f / 50) ** 2)
     phi[2] = 0.3e-7
     write_psd_csv(tmp_path / "p.csv", f, phi)
-    sets = [pyuff.prepare_58(binary=0, id1=f"PSD {a}", id2="", id3="", id4="", id5="", func_type=9, rsp_node=1,
-                             rsp_dir=k + 1, ref_node=1, ref_dir=k + 1, abscissa_spec_data_type=18,
-                             abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12,
-                             ordinate_axis_units_lab="(m/s^2)^2/Hz", orddenom_spec_data_type=0,
-                             orddenom_axis_units_lab="", data=phi[k], x=f)
-            for k, a in ((1, "a_y"), (2, "a_z"))]
-    pyuff.UFF(str(tmp_path / "p.uff")).write_sets(sets, mode="overwrite")
+    write_psd_uff(tmp_path / "p.uff", f, phi, {1: "a_y", 2: "a_z"})
     assert _run(["--psd", tmp_path / "p.csv", "--out", tmp_path / "c"], capsys)[0] == 0
     status, text, err = _run(["--psd", tmp_path / "p.uff", "--out", tmp_path / "u"], capsys)
     assert status == 0, err

@@ -77,3 +77,18 @@ def write_tdms(path: Path, v: np.ndarray, fs_hz: float, segment: int = 20000) ->
                                            properties={"wf_increment": 1.0 / fs_hz, "unit_string": "V"})
                              for i, (name, _, _) in enumerate(SENSORS)])
     return path
+
+
+def write_psd_uff(path: Path, f_hz: np.ndarray, phi: np.ndarray, directions: dict[int, str]) -> Path:
+    """A UFF 58 PSD file (function type 9, ASCII: pyuff cannot read back its own binary form) holding
+    ``phi[k]`` [(m/s^2)^2/Hz] for each direction index ``k`` of ``directions`` (named ``PSD <name>``)."""
+    import pyuff
+
+    sets = [pyuff.prepare_58(binary=0, id1=f"PSD {name}", id2="", id3="", id4="", id5="", func_type=9, rsp_node=1,
+                             rsp_dir=k + 1, ref_node=1, ref_dir=k + 1, abscissa_spec_data_type=18,
+                             abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12,
+                             ordinate_axis_units_lab="(m/s^2)^2/Hz", orddenom_spec_data_type=0,
+                             orddenom_axis_units_lab="", data=phi[k], x=f_hz)
+            for k, name in directions.items()]
+    pyuff.UFF(str(path)).write_sets(sets, mode="overwrite")
+    return path
