@@ -33,7 +33,7 @@ from bench.runs.setup import lab_setup
 from meter.simulation import ModalSimulator
 
 try:
-    from meter import kernels
+    from dsp_kernels import compiled as kernels
 except ImportError:  # a tree without the compiled kernels (to measure "before" with the same script)
     kernels = None
 
@@ -65,11 +65,11 @@ def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
 def first_run_cost() -> tuple[float, float]:
     """First calls of the three compiled kernels in a fresh process: with an empty numba cache
     (compiling), and again with that cache filled (loading) [s]."""
-    code = ("import time; import numpy as np; from meter import kernels as k; t0 = time.perf_counter(); "
+    code = ("import time; import numpy as np; from dsp_kernels import modal as k, demodulation as d; t0 = time.perf_counter(); "
             "k.modal_recursion(np.full(2, 0.5 + 0j), np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
             "z = np.zeros; k.real_modal_sections(z(1), z(1), z(1), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 2, 2)), "
             "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
-            "k.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
+            "d.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}

@@ -9,7 +9,7 @@ sensors sit on either side of the twist axis, 180 degrees apart at zero flow):
     Delta phi = phi_1 - phi_2 + pi   wrapped to [-pi, pi),
 
 and the mass flow from Eq. 20, mdot = Delta phi / S. The four mixer channels are filtered with
-carried filter states (the compiled kernel :func:`meter.kernels.mix_lowpass`: the mixing and
+carried filter states (the compiled kernel :func:`dsp_kernels.demodulation.mix_lowpass`: the mixing and
 ``sosfilt``'s recursion in one pass), so any block split gives the same result. The output can be
 decimated by an integer factor; kept samples are those whose absolute index is a multiple of it.
 """
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meter.kernels import mix_lowpass
+from dsp_kernels.demodulation import mix_lowpass
 from meter.lowpass import LowPassParams, design_sos
 from paramdoc import documented, param
 

@@ -6,7 +6,7 @@ recursion with an exact zero-order hold on the input,
 
     q_i[k+1] = p_i q_i[k] + ((p_i - 1) / lambda_i) (V^-1 B u)_i[k],    p_i = exp(lambda_i dt),
 
-which the compiled kernel :func:`meter.kernels.modal_recursion` runs (all modes in one call, the same
+which the compiled kernel :func:`dsp_kernels.modal.modal_recursion` runs (all modes in one call, the same
 recursion as :func:`scipy.signal.lfilter` with ``b = [0, 1]``, ``a = [1, -p]``) with its state carried
 between blocks. A is real, so the
 eigenvalues come in conjugate pairs whose coordinates are conjugate: only the member with positive
@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from meter.kernels import modal_recursion
+from dsp_kernels.modal import modal_recursion
 from meter.modal import ModalModel
 
 #: Columns per matrix product in :meth:`ModalSimulator.process`: small enough that OpenBLAS runs it

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meter.kernels import quantise
+from dsp_kernels.daq import quantise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 

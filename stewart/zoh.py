@@ -6,7 +6,7 @@
     y[k]   = Re(C V z[k]) + D u[k]
 
 run as :func:`scipy.signal.lfilter` would (the same difference equations, to the bit) by the compiled
-kernel :func:`meter.kernels.real_modal_sections`, every mode of a block in one call, with its state carried
+kernel :func:`dsp_kernels.modal.real_modal_sections`, every mode of a block in one call, with its state carried
 between blocks, so any split of a record
 gives the same result as the whole record (to rounding), and it is far faster than ``lsim``/``dlsim``
 (which loop in Python). A real system's complex modes come in conjugate pairs; only the member with
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meter.kernels import real_modal_sections
+from dsp_kernels.modal import real_modal_sections
 
 #: Eigenvalues whose imaginary part is below this fraction of their modulus are treated as real.
 REAL_EIGENVALUE_TOL = 1e-12

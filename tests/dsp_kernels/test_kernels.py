@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from meter import kernels
+from dsp_kernels import compiled, daq, demodulation, modal
 
 
 def _case(seed: int, m: int = 5, n: int = 24000):
@@ -23,27 +23,27 @@ def test_matches_lfilter(seed):
     m = p.size
     q = q0.copy()
     z = np.empty_like(w)
-    kernels.modal_recursion(p, q, w, z)
+    modal.modal_recursion(p, q, w, z)
     for i in range(m):
         ref, zf = signal.lfilter([0.0, 1.0], [1.0, -p[i]], w[i] + 1j * w[m + i], zi=q0[i:i + 1])
         got = z[i] + 1j * z[m + i]
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
         assert abs(q[i] - zf[0]) <= 1e-12 * abs(zf[0])
-    assert kernels.first_call_s["modal_recursion"] >= 0
+    assert compiled.first_call_s["modal_recursion"] >= 0
 
 
 def test_block_size_invariance_is_exact():
     p, q0, w = _case(2)
     whole_q = q0.copy()
     whole = np.empty_like(w)
-    kernels.modal_recursion(p, whole_q, w, whole)
+    modal.modal_recursion(p, whole_q, w, whole)
     for block in (240, 1000, 24000):
         q = q0.copy()
         parts = []
         for k in range(0, w.shape[1], block):
             wk = np.ascontiguousarray(w[:, k:k + block])
             zk = np.empty_like(wk)
-            kernels.modal_recursion(p, q, wk, zk)
+            modal.modal_recursion(p, q, wk, zk)
             parts.append(zk)
         np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
         np.testing.assert_array_equal(q, whole_q)
@@ -66,7 +66,7 @@ def _sections_case(seed: int, nr: int = 2, npair: int = 3, n: int = 24000):
 def _run_sections(coeffs, states, w):
     st = {k: v.copy() for k, v in states.items()}
     z = np.empty_like(w)
-    kernels.real_modal_sections(coeffs["real_b1"], coeffs["real_a1"], st["zi_real"], coeffs["num_r"],
+    modal.real_modal_sections(coeffs["real_b1"], coeffs["real_a1"], st["zi_real"], coeffs["num_r"],
                                 coeffs["num_i"], coeffs["den"], st["zi_a"], st["zi_b"], w, z)
     return z, st
 
@@ -119,7 +119,7 @@ def test_mix_lowpass_equals_mixing_then_sosfilt_to_the_bit():
         parts = []
         for k in range(0, n, block):
             out = np.empty((4, min(block, n - k)))
-            kernels.mix_lowpass(np.ascontiguousarray(s[:, k:k + block]), np.sin(theta[k:k + block]),
+            demodulation.mix_lowpass(np.ascontiguousarray(s[:, k:k + block]), np.sin(theta[k:k + block]),
                                 np.cos(theta[k:k + block]), sos, zi, out)
             parts.append(out)
         np.testing.assert_array_equal(np.concatenate(parts, axis=1), want)
@@ -134,7 +134,7 @@ def test_quantise_equals_numpy_to_the_bit_and_counts_the_clipped():
     noise = rng.standard_normal((n, 6))
     code = np.clip(np.round(((a + noise.T * rms) * sens) / q), -top, top - 1)
     volts, acc = np.empty((6, n)), np.empty((6, n))
-    clipped = kernels.quantise(a, noise, rms, sens, q, float(top), volts, acc)
+    clipped = daq.quantise(a, noise, rms, sens, q, float(top), volts, acc)
     np.testing.assert_array_equal(volts, code * q)
     np.testing.assert_array_equal(acc, code * q / sens)
     assert clipped == np.count_nonzero((code == -top) | (code == top - 1)) > 0

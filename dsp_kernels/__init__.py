@@ -1,0 +1,10 @@
+"""Compiled signal-path kernels (numba), shared by the libraries ``stewart`` and ``meter``.
+
+Pure numerics: no I/O and no knowledge of either library's models. Each kernel is the one
+implementation of its loop, tested against the scipy/numpy reference it replaces (``tests/dsp_kernels/``),
+cached on disk, and timed on its first call (:mod:`dsp_kernels.compiled`).
+
+- :mod:`dsp_kernels.modal`: the modal recursions (meter and platform simulators);
+- :mod:`dsp_kernels.demodulation`: the demodulator's mixing and low-pass;
+- :mod:`dsp_kernels.daq`: accelerometer noise, sensitivity and quantisation.
+"""
