@@ -218,6 +218,16 @@ class Table2Params:
         "is a whole number of periods: the run's length after the drive start-up is rounded UP to whole "
         "periods (at least one), whatever duration_s or --duration says.",
     )
+    rms_uncertainty: float = param(
+        0.015, "-",
+        "Normalised random error (one standard deviation) aimed at for a noise-limited row's RMS Delta-phi "
+        "(the noise floor, experiment 1): every Table 2 run and the noise-floor run measure at least "
+        "T = 1 / (4 eps^2 B_s), B_s being the statistical bandwidth of the demodulator's low-pass "
+        "([meter.lowpass]; estimator/rms_uncertainty.py), rounded up to whole periods; a longer duration_s "
+        "or --duration measures longer. 0.015 gives 177 s (10 periods of 19 s) with the default filter: "
+        "model_with_floor / measured of a noise-limited row then scatters by ~2 % (both its RMS and the "
+        "floor's carry 1.5 %), against the 5 % it is judged by; 57 s gave ~4 %. 0: no minimum (quick runs).",
+    )
     a_z_rms_m_s2: tuple[float, ...] = param(
         (0.0078, 0.0091, 0.0174, 0.0527, 0.1684), "m/s^2", "a_z RMS of each experiment: Table 2's second column."
     )
@@ -248,6 +258,9 @@ class Table2Params:
         if self.f_max_hz <= self.f_min_hz:
             raise ValueError(f"f_max_hz ({self.f_max_hz}) must exceed f_min_hz ({self.f_min_hz})")
         _levels("period_s", [self.period_s])
+        _levels("rms_uncertainty", [self.rms_uncertainty])
+        if not 0 <= self.rms_uncertainty < 1:
+            raise ValueError(f"rms_uncertainty must lie in [0, 1), got {self.rms_uncertainty!r}")
         object.__setattr__(self, "a_z_rms_m_s2", _levels("a_z_rms_m_s2", self.a_z_rms_m_s2))
         object.__setattr__(self, "a_y_rms_m_s2", _levels("a_y_rms_m_s2", self.a_y_rms_m_s2, len(self.a_z_rms_m_s2)))
         for name in ("a_x_per_a_y", "rotation_per_a_y_per_m"):

@@ -26,7 +26,6 @@ import numpy as np
 
 from bench.runs.broadband import broadband_plan
 from bench.runs.setup import Excitation, LabSetup, RunSpec, force_source, run_setup
-from bench.runs.table2 import measured_periods
 from stewart.accelerometers import CasingReconstructor
 from stewart.linear import force_to_current
 from vibration_control import ControlSpec, Controller, DirectionSpec, LineGrid, broadband_program, table2_program
@@ -151,23 +150,16 @@ def table2_spec(shape: ControlSpec, grid: LineGrid, casing_rms: np.ndarray) -> C
     return ControlSpec(*dirs, control_band_hz=shape.control_band_hz)
 
 
-def table2_periods(setup: LabSetup) -> int:
-    """Whole periods a Table 2 run measures: its length less the drive's start-up, rounded up (the same
-    count as an open-loop run's, :func:`bench.runs.setup.run_setup`)."""
-    measured_s = max(setup.duration_s - setup.drive_on_discard_samples / setup.fs_hz, 0.0)
-    return measured_periods(measured_s, setup.table2_grid.period_s)
-
-
 def table2_controller(setup: LabSetup, spec: RunSpec) -> Controller:
     """The closed-loop controller of a controlled Table 2 run: one random-phase realisation (the run's
     seed) on Table 2's designed line grid (``setup.table2_grid``, from the nominal model) to its
-    experiment's casing targets, held ``spec.measured_periods`` whole periods (or the run's length
-    rounded up to whole periods when the spec does not say)."""
+    experiment's casing targets, held ``spec.measured_periods`` whole periods (or ``setup.table2_periods()``
+    when the spec does not say)."""
     tgrid = setup.table2_grid
     if tgrid is None:
         raise ValueError(f"run {spec.name} is controlled but the config has no Table 2 line grid")
     grid = LineGrid(setup.fs_hz, tgrid.period_samples(setup.fs_hz), tgrid.bins())
-    periods = spec.measured_periods or table2_periods(setup)
+    periods = spec.measured_periods or setup.table2_periods()
     shape = setup.experiments.table2_control.spec
     program = table2_program(table2_spec(shape, grid, spec.casing_rms), grid, periods, spec.seed)
     return Controller(program, setup.controller, setup.fs_hz, CasingReconstructor(setup.platform).matrix)
@@ -217,7 +209,7 @@ def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
     if spec.excitation is Excitation.CONTROLLED and not spec.measured_periods:
         # Fixed here, from the length asked for, so that every node builds the same schedule from the
         # run's (controller-length) setup.
-        spec = replace(spec, measured_periods=table2_periods(setup))
+        spec = replace(spec, measured_periods=setup.table2_periods())
     ctl = run_controller(setup, spec)
     if spec.drive_on:  # the meter's drive start-up is left out too (it ends long before the measurement)
         setup = replace(setup, discard_samples=setup.drive_on_discard_samples)

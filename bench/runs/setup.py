@@ -29,7 +29,7 @@ from bench.config import ConfigError, build
 from bench.experiment_params import ExperimentsParams
 from bench.runs.broadband import PeriodicForces, broadband_plan
 from bench.runs.models import nominal_model
-from bench.runs.table2 import LineGrid, design_line_grid, measured_periods
+from bench.runs.table2 import LineGrid, design_line_grid, measured_periods, noise_limited_record_s
 from bench.runs.stages import DriveOffMeter, DriveOnMeter, EstimatorResult, MeterStep, PlatformStage
 from estimator.welch import WelchParams
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
@@ -196,6 +196,9 @@ class LabSetup:
     sensitivity_rad_s_per_kg: float
     table2_grid: LineGrid | None = None
     """Table 2's multi-sine lines (None with a random Table 2 excitation)."""
+    table2_min_measured_s: float = 0.0
+    """Shortest measured part of a Table 2 or noise-floor run [s]: the record that measures a
+    noise-limited RMS to ``[experiments.table2] rms_uncertainty`` (:func:`noise_limited_record_s`)."""
 
     @property
     def drive_on_discard_samples(self) -> int:
@@ -203,6 +206,12 @@ class LabSetup:
         settling time, at least ``discard_samples``."""
         return max(self.discard_samples,
                    startup_samples(self.drive, self.fs_hz) + math.ceil(self.drive.settle_time_s * self.fs_hz))
+
+    def table2_periods(self) -> int:
+        """Whole periods a Table 2 or noise-floor run measures: its length less the drive's start-up, at
+        least ``table2_min_measured_s``, rounded up to whole periods of the line grid."""
+        measured_s = max(self.duration_s - self.drive_on_discard_samples / self.fs_hz, self.table2_min_measured_s)
+        return measured_periods(measured_s, self.table2_grid.period_s)
 
 
 def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_size: int | None = None) -> LabSetup:
@@ -239,6 +248,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     hardware_base = nominal_model(cfg, cfg["meter"]["hardware_model"])
     as_built = as_built_model(hardware_base, build(AsBuiltParams, cfg["meter"]["as_built"], "meter.as_built"))
     drive = build(DriveParams, cfg["meter"]["drive"], "meter.drive")
+    lowpass = build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass")
     grid = None
     if ex.table2.excitation in ("multisine", "controlled"):
         try:
@@ -251,7 +261,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
     return LabSetup(
         cfg=cfg, experiments=ex, fs_hz=fs, duration_s=duration, block_size=block, discard_samples=discard,
         flow_kg_s=ex.flow_kg_s, platform=platform, excitation=excitation, welch=welch,
-        lowpass=build(LowPassParams, cfg["meter"]["lowpass"], "meter.lowpass"), drive=drive,
+        lowpass=lowpass, drive=drive,
         demodulator=build(DemodulatorParams, cfg["meter"]["demodulator"], "meter.demodulator"),
         sensors=build(SensorNoiseParams, cfg["meter"]["sensors"], "meter.sensors"),
         controller=build(ControllerParams, cfg["controller"], "controller"),
@@ -260,6 +270,7 @@ def lab_setup(cfg: Mapping[str, Any], duration_s: float | None = None, block_siz
         # calibrate from the design; the as-built tube's true S differs slightly.
         sensitivity_rad_s_per_kg=sensitivity_harmonic(nominal),
         table2_grid=grid,
+        table2_min_measured_s=noise_limited_record_s(ex.table2.rms_uncertainty, lowpass, fs),
     )
 
 
@@ -309,8 +320,7 @@ def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
         return replace(setup, discard_samples=discard)
     n = int(round(setup.duration_s * setup.fs_hz))
     if spec.kind in (RunKind.TABLE2, RunKind.NOISE_FLOOR) and setup.table2_grid is not None:
-        per = setup.table2_grid.period_samples(setup.fs_hz)
-        n = discard + per * measured_periods(max(n - discard, 0) / per, 1.0)
+        n = discard + setup.table2_grid.period_samples(setup.fs_hz) * setup.table2_periods()
     elif n <= discard:
         raise ConfigError(f"a drive-on run of {setup.duration_s:g} s is not longer than the drive's start-up "
                           f"and settling ({discard / setup.fs_hz:g} s)")

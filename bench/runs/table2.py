@@ -3,7 +3,8 @@
 A test engineer designs the test from the design: the line spacing 1 / T is chosen so that at least
 ``lines_per_bandwidth`` lines fall in the narrowest half-power bandwidth 2 zeta_i f_i of the NOMINAL
 model's modes within the excited band (never the as-built truth). The measured part of a run (after the
-drive's start-up transient) is then rounded up to a whole number of periods.
+drive's start-up transient) is then rounded up to a whole number of periods, and lasts at least the
+record that measures a noise-limited RMS to ``rms_uncertainty`` (:func:`noise_limited_record_s`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.experiment_params import Table2Params
+from estimator.rms_uncertainty import record_length_for_rms_s, statistical_bandwidth_hz
+from meter.lowpass import LowPassParams, response
 from meter.modal import ModalModel
 
 #: Relative tolerance for "a whole number" of samples or lines.
@@ -97,3 +100,21 @@ def design_line_grid(params: Table2Params, nominal: ModalModel) -> LineGrid:
 def measured_periods(measured_s: float, period_s: float) -> int:
     """Whole periods covering ``measured_s`` [s]: rounded up, at least one."""
     return max(1, math.ceil(measured_s / period_s - GRID_TOL))
+
+
+def noise_limited_record_s(relative_uncertainty: float, lowpass: LowPassParams, fs_hz: float) -> float:
+    """Record length [s] that measures the RMS of demodulated white noise to the normalised random error
+    ``relative_uncertainty`` (0: no minimum, 0 s).
+
+    The noise floor's Delta-phi is white sensor noise through the demodulator, so its PSD has the shape
+    of the low-pass's power response |F(nu)|^2; its statistical bandwidth sets the record
+    (:func:`estimator.rms_uncertainty.record_length_for_rms_s`). Only the filter's design enters, which
+    the test engineer knows before the test.
+    """
+    if relative_uncertainty == 0:
+        return 0.0
+    # Out to 40 cut-offs (or Nyquist), at 2000 points per cut-off: the bandwidth to ~1e-6.
+    f_top = min(40.0 * lowpass.cutoff_hz, fs_hz / 2)
+    f = np.linspace(0.0, f_top, int(2000 * f_top / lowpass.cutoff_hz) + 1)
+    power = np.abs(response(lowpass, f, fs_hz)) ** 2
+    return record_length_for_rms_s(relative_uncertainty, statistical_bandwidth_hz(f, power))

@@ -11,7 +11,7 @@ from bench.lab.reproduce import reproduce
 
 from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QUICK_CONTROLLER
 
-SHORT = {"experiments": {"discard_s": 0.5, "broadband": BROADBAND_9S, "table2": {"period_s": 2.0, "f_min_hz": 5.0}},
+SHORT = {"experiments": {"discard_s": 0.5, "broadband": BROADBAND_9S, "table2": {"period_s": 2.0, "f_min_hz": 5.0, "rms_uncertainty": 0.0}},
          "controller": QUICK_CONTROLLER,
          "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}},
          "analysis": {"transmissibility": {"n_points": 2000}}}

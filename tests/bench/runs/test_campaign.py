@@ -14,7 +14,7 @@ from tests.bench.short_schedules import BROADBAND_9S, CONTROLLED_BROADBAND_S, QU
 
 #: Reduced: 2 s multi-sine period (0.5 Hz lines from 5 Hz), a 2 s drive start-up and 1.5 s settling, the quick
 #: controller.
-SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5, "table2": {"period_s": 2.0, "f_min_hz": 5.0}},
+SHORT = {"experiments": {"duration_s": 2.5, "discard_s": 0.5, "table2": {"period_s": 2.0, "f_min_hz": 5.0, "rms_uncertainty": 0.0}},
          "controller": QUICK_CONTROLLER,
          "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}}}
 

@@ -15,7 +15,7 @@ from tests.bench.short_schedules import QUICK_CONTROLLER
 from vibration_control import LineGrid
 
 #: Table 2 under the controller (the default) on a coarse grid (0.5 Hz lines 5-550 Hz, two measured periods).
-TABLE2_CONTROLLED = {"experiments": {"duration_s": 4.0, "table2": {"period_s": 2.0, "f_min_hz": 5.0}},
+TABLE2_CONTROLLED = {"experiments": {"duration_s": 4.0, "table2": {"period_s": 2.0, "f_min_hz": 5.0, "rms_uncertainty": 0.0}},
                      "controller": QUICK_CONTROLLER}
 
 

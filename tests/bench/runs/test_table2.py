@@ -46,9 +46,17 @@ def test_grid_settings_are_checked():
         Table2Params(lines_per_bandwidth=0.0)
 
 
-@pytest.mark.parametrize(("duration_s", "periods"), [(5.0, 1), (30.0, 1), (49.0, 2), (60.0, 3), (68.0, 3)])
-def test_table2_runs_measure_whole_periods_after_the_start_up(duration_s, periods):
-    setup = lab_setup(load_config(), duration_s=duration_s)
+#: (duration_s, rms_uncertainty, periods). With rms_uncertainty = 0 the length after the start-up is rounded
+#: up; by default (0.015) at least 177 s are measured (B_s = 6.28 Hz of the 3rd-order 5 Hz Butterworth),
+#: 10 periods, and a longer duration measures longer.
+LENGTHS = [(5.0, 0.0, 1), (30.0, 0.0, 1), (49.0, 0.0, 2), (60.0, 0.0, 3), (68.0, 0.0, 3),
+           (5.0, 0.015, 10), (60.0, 0.015, 10), (201.0, 0.015, 10), (220.0, 0.015, 11), (60.0, 0.03, 3)]
+
+
+@pytest.mark.parametrize(("duration_s", "uncertainty", "periods"), LENGTHS)
+def test_table2_runs_measure_whole_periods_after_the_start_up(duration_s, uncertainty, periods):
+    setup = lab_setup(merge(load_config(), {"experiments": {"table2": {"rms_uncertainty": uncertainty}}}),
+                      duration_s=duration_s)
     for spec in campaign_runs(setup):
         rs = run_setup(setup, spec)
         if spec.kind is RunKind.TABLE2:  # controlled: the controller's schedule, then the measured periods
@@ -61,6 +69,20 @@ def test_table2_runs_measure_whole_periods_after_the_start_up(duration_s, period
             assert rs.discard_samples == DRIVE_DISCARD_S * FS
             assert rs.duration_s == DRIVE_DISCARD_S + 19.0 * periods
             assert run_setup(rs, spec).duration_s == rs.duration_s  # idempotent (the nodes apply it again)
+
+
+def test_the_noise_limited_record_follows_the_low_pass():
+    # A 3rd-order Butterworth has B_s = (int G)^2 / int G^2 = (pi fc / 3)^2 / (5 pi fc / 18) = 2 pi fc / 5
+    # (analog closed form; the 24 kHz digital filter agrees to 1e-4). Twice the cut-off: half the record;
+    # 3 % instead of 1.5 %: a quarter.
+    base = lab_setup(load_config()).table2_min_measured_s
+    assert base == pytest.approx(1 / (4 * 0.015**2 * (2 * np.pi * 5.0 / 5)), rel=1e-4)
+    wide = lab_setup(merge(load_config(), {"meter": {"lowpass": {"cutoff_hz": 10.0}}})).table2_min_measured_s
+    assert wide == pytest.approx(base / 2, rel=1e-4)
+    loose = lab_setup(merge(load_config(), {"experiments": {"table2": {"rms_uncertainty": 0.03}}}))
+    assert loose.table2_min_measured_s == pytest.approx(base / 4, rel=1e-9)
+    with pytest.raises(ConfigError, match="rms_uncertainty"):
+        lab_setup(merge(load_config(), {"experiments": {"table2": {"rms_uncertainty": 1.5}}}))
 
 
 def test_noise_floor_run_and_own_noise_per_run():
@@ -80,7 +102,7 @@ def test_drive_start_up_sets_the_discard():
     assert DriveParams().startup == "sweep"
 
 
-SHORT_RUN = {"experiments": {"discard_s": 0.5, "table2": {"f_max_hz": 120.0}},
+SHORT_RUN = {"experiments": {"discard_s": 0.5, "table2": {"f_max_hz": 120.0, "rms_uncertainty": 0.0}},
              "meter": {"drive": {"sweep_time_s": 1.0, "ring_time_s": 1.0, "settle_time_s": 1.5}}}
 
 
