@@ -209,7 +209,9 @@ def _table2_design(t2: Mapping[str, Any]) -> list[str]:
             f"lines every {g['line_spacing_hz']:.4g} Hz from {g['f_min_hz']:g} to {g['f_max_hz']:g} Hz "
             f"({g['n_lines']} lines per direction); the narrowest nominal resonance (mode {g['narrowest_mode']}, "
             f"2 zeta f = {g['narrowest_bandwidth_hz']:.4g} Hz) holds {g['lines_per_narrowest_bandwidth']:.3g} "
-            "line spacings. The measured part of each run is a whole number of periods (rounded up).")
+            "line spacings. The measured part of each run is a whole number of periods (rounded up), at least "
+            f"{t2['min_measured_s']:.4g} s: the record that measures a noise-limited RMS to "
+            f"{100 * t2['rms_uncertainty']:g} % (one standard deviation, from the low-pass's statistical bandwidth).")
     return ["", *out]
 
 
@@ -281,7 +283,8 @@ def report_markdown(setup: LabSetup, outcome: CampaignOutcome, how: str) -> str:
         *control_markdown(outcome.results, setup.fs_hz),
         "## Table 2: RMS phase error",
         "",
-        "`measured_rms_rad` is the RMS of the instrument's Delta-phi; `model_rms_rad` is Eq. 29 with the nominal "
+        "`measured_rms_rad` is the RMS of the instrument's Delta-phi, `measured_rms_u` its normalised random "
+        "error (one standard deviation) from the scatter of its whole periods; `model_rms_rad` is Eq. 29 with the nominal "
         "model's transmissibility and drive frequency, the measured 6x6 casing-acceleration cross-spectrum (Welch), "
         "the measured drive amplitude, and the demodulator's low-pass; `model_lines_rms_rad` is Eq. 29's line "
         "form on the measured line amplitudes (whole periods, their 6x6 cross-powers), `lines_vs_welch` its "

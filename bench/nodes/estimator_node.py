@@ -38,7 +38,7 @@ from bench.nodes.graph import GRAPH, Rate, Stream, StreamRates
 from bench.nodes.frf_codec import encode_frf
 from bench.nodes.lines_codec import encode_lines
 from bench.runs.broadband import FRF_OUTPUTS, periodic_frf_estimator
-from bench.runs.setup import Excitation, run_setup
+from bench.runs.setup import Excitation, RunKind, run_setup
 from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
 from bench.transport.codec import Block, Gap, decode_block, encode_block
 from bench.transport.protocol import RunState
@@ -80,8 +80,12 @@ class EstimatorRun:
         # A controlled run is analysed over its measurement segment only (the controller's schedule, in
         # the spec: a test plan); the periodic FRF's realisations start there.
         start = req.spec.analysis_start
+        # Table 2's and the noise floor's whole periods are the batches of the RMS's random error.
+        batch = None
+        if req.spec.kind in (RunKind.TABLE2, RunKind.NOISE_FLOOR) and setup.table2_grid is not None:
+            batch = setup.table2_grid.period_samples(setup.fs_hz)
         self.stage = EstimatorStage(setup.platform, setup.welch, setup.fs_hz, max(setup.discard_samples, start),
-                                    periodic, periodic_start=start, lines=lines)
+                                    periodic, periodic_start=start, lines=lines, batch_samples=batch)
         self.drive_on = req.spec.drive_on
         self.n_total = req.n_total
         self.d = rates.output_decimation
@@ -290,7 +294,7 @@ class EstimatorNode(RunNode):
 RESULT_STREAM = "result"
 """``cmfm/<bench>/estimator/result``: a queryable (not a publication) replying with the result block."""
 RESULT_SCALARS = ("delta_phi_mean_rad", "delta_phi_rms_rad", "n_delta_phi", "drive_frequency_hz",
-                  "drive_amplitude_m")
+                  "drive_amplitude_m", "delta_phi_rms_u")
 
 
 def result_channels(channels: tuple[str, ...]) -> tuple[list[str], list[int], list[int]]:
@@ -345,7 +349,7 @@ def decode_result(payload: bytes, welch: WelchParams) -> tuple[str, EstimatorRes
     return str(m["run_id"]), EstimatorResult(
         spectrum=cs, delta_phi_mean_rad=num("delta_phi_mean_rad"), delta_phi_rms_rad=num("delta_phi_rms_rad"),
         n_delta_phi=int(m["n_delta_phi"]), drive_frequency_hz=num("drive_frequency_hz"),
-        drive_amplitude_m=num("drive_amplitude_m"))
+        drive_amplitude_m=num("drive_amplitude_m"), delta_phi_rms_u=num("delta_phi_rms_u"))
 
 
 def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh_config: str | None,

@@ -119,7 +119,8 @@ def psd_matrix_for_eq29(cs: CrossSpectrum, f_range_hz: tuple[float, float]) -> t
     return cs.f_hz[keep], np.transpose(g, (1, 0, 2))
 
 
-TABLE2_COLUMNS = ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad", "model_with_floor_rad",
+TABLE2_COLUMNS = ("experiment", "a_z_rms_m_s2", "measured_rms_rad", "measured_rms_u", "model_rms_rad",
+                  "model_with_floor_rad",
                   "model_lines_rms_rad", "lines_vs_welch", "measured_norm", "model_norm", "paper_measured_norm",
                   "paper_model_norm")
 """Table 2's columns as written to CSV/Markdown (the JSON has every key)."""
@@ -158,6 +159,8 @@ def table2_row(setup: LabSetup, run: RunResult) -> dict[str, Any]:
         "a_z_rms_m_s2": a_z_rms,
         "a_z_rms_target_m_s2": None if run.spec.casing_rms is None else float(run.spec.casing_rms[2]),
         "measured_rms_rad": est.delta_phi_rms_rad,
+        # The measured RMS's normalised random error, from the scatter of its whole periods (NaN: < 2).
+        "measured_rms_u": _num(est.delta_phi_rms_u),
         "model_rms_rad": model.sigma_rad,
         "model_lines_rms_rad": None if lines is None else lines.sigma_rad,
         "lines_vs_welch": None if lines is None else lines.sigma_rad / model.sigma_rad,
@@ -201,7 +204,8 @@ def table2(setup: LabSetup, runs: Sequence[RunResult], floor: RunResult | None =
     return {"model": setup.nominal.name, "normalised_by": "experiment 1 measured_rms_rad",
             "excitation": setup.experiments.table2.excitation, "line_grid": design,
             "discard_s": setup.drive_on_discard_samples / setup.fs_hz,
-            "noise_floor_rad": floor_rad, "experiments": rows}
+            "noise_floor_rad": floor_rad, "rms_uncertainty": setup.experiments.table2.rms_uncertainty,
+            "min_measured_s": setup.table2_min_measured_s, "experiments": rows}
 
 
 def campaign_tables(setup: LabSetup, results: Mapping[str, RunResult],

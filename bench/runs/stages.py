@@ -26,7 +26,7 @@ import numpy as np
 
 from estimator.line_spectrum import LineSpectrum, LineSpectrumEstimator
 from estimator.periodic_frf import PeriodicFrf, PeriodicFrfEstimator
-from estimator.phase_statistics import StreamingMoments, line_amplitude
+from estimator.phase_statistics import BatchedVariance, StreamingMoments, line_amplitude
 from estimator.welch import CrossSpectrum, WelchEstimator, WelchParams
 from meter.as_built import SensorNoise
 from meter.instrument import MeterInstrument
@@ -148,6 +148,10 @@ class EstimatorResult:
     lines : LineSpectrum or None
         A Table 2 multi-sine run's measured casing-acceleration line amplitudes (whole periods after the
         discard, :data:`~meter.modal.CASING_AXES` order); None in the other runs.
+    delta_phi_rms_u : float
+        Normalised random error of ``delta_phi_rms_rad`` from the scatter of its batches
+        (:class:`~estimator.phase_statistics.BatchedVariance`) [-]; NaN when the run has no batches
+        (only Table 2's and the noise floor's whole periods are batched) or fewer than two.
     """
 
     spectrum: CrossSpectrum
@@ -158,6 +162,7 @@ class EstimatorResult:
     drive_amplitude_m: float
     frf: PeriodicFrf | None = None
     lines: LineSpectrum | None = None
+    delta_phi_rms_u: float = float("nan")
 
 
 class EstimatorStage:
@@ -165,11 +170,12 @@ class EstimatorStage:
     periodic FRF from sample ``periodic_start`` when ``periodic`` is given (the broadband run; a
     controlled run's measurement segment begins after the controller's pre-test and ramp), the casing
     accelerations' line amplitudes from the ``discard_samples``-th sample on when ``lines`` is given
-    (Table 2's multi-sine)."""
+    (Table 2's multi-sine), and the Delta-phi RMS's random error over batches of ``batch_samples`` from the
+    ``discard_samples``-th sample on when that is given (Table 2's periods)."""
 
     def __init__(self, platform: PlatformParams, welch: WelchParams, fs_hz: float, discard_samples: int,
                  periodic: PeriodicFrfEstimator | None = None, periodic_start: int = 0,
-                 lines: LineSpectrumEstimator | None = None) -> None:
+                 lines: LineSpectrumEstimator | None = None, batch_samples: int | None = None) -> None:
         self.periodic = periodic
         self.periodic_start = int(periodic_start)
         self.lines = lines
@@ -177,6 +183,7 @@ class EstimatorStage:
         self.welch = WelchEstimator(welch, fs_hz, ESTIMATOR_CHANNELS)
         self.discard = int(discard_samples)
         self.delta_phi = StreamingMoments()
+        self.batches = None if batch_samples is None else BatchedVariance(batch_samples, self.discard)
         self._f_sum = 0.0
         self._n_drive = 0
 
@@ -204,6 +211,8 @@ class EstimatorStage:
         if delta_phi is not None:
             keep = delta_phi_index >= self.discard
             self.delta_phi.update(delta_phi[keep])
+            if self.batches is not None:
+                self.batches.update(delta_phi_index[keep], delta_phi[keep])
 
     def result(self) -> EstimatorResult:
         nd = self._n_drive
@@ -218,5 +227,6 @@ class EstimatorStage:
             drive_amplitude_m=line_amplitude(spectrum, "y_act", f_drive) if nd else float("nan"),
             frf=None if self.periodic is None else self.periodic.result(),
             lines=None if self.lines is None or self.lines.periods_done == 0 else self.lines.result(),
+            delta_phi_rms_u=float("nan") if self.batches is None else self.batches.rms_relative_uncertainty,
         )
 

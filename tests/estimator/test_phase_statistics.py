@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+from scipy import signal
 
-from estimator.phase_statistics import StreamingMoments, line_amplitude
+from estimator.phase_statistics import BatchedVariance, StreamingMoments, line_amplitude
+from estimator.rms_uncertainty import rms_relative_uncertainty, statistical_bandwidth_hz
 from estimator.welch import WelchEstimator, WelchParams
 
 FS = 24000.0
@@ -52,3 +54,33 @@ def test_line_amplitude_of_a_sinusoid():
     est = WelchEstimator(params, FS, ("y_act",))
     est.process(y[None])
     assert line_amplitude(est.result(), "y_act", f0) == pytest.approx(amplitude, rel=2e-3)
+
+
+def test_batched_variance_is_block_size_invariant_and_matches_the_scatter_formula():
+    # Filtered white noise (4th-order 6 Hz Butterworth at 300 Hz, not the meter's), 40 batches of 15 s,
+    # decimated by 3 (indices every 3rd sample): eps from the batches agrees with Bendat and Piersol's
+    # 1 / (2 sqrt(B_s T)) to 30 % (its own sampling error with 40 batches is ~11 %), and is the same
+    # whatever the block split.
+    fs, batch_s, n_batch, origin = 300.0, 15.0, 40, 1000
+    sos = signal.butter(4, 6.0, fs=fs, output="sos")
+    n = origin + int(batch_s * fs) * n_batch
+    x = 1e-4 * signal.sosfilt(sos, np.random.default_rng(3).standard_normal(n)) + 2e-3
+    idx = np.arange(origin, n, 3)
+    results = []
+    for block in (7, 1000, idx.size):
+        bv = BatchedVariance(int(batch_s * fs), origin)
+        for k in range(0, idx.size, block):
+            bv.update(idx[k:k + block], x[idx[k:k + block]])
+        results.append(bv.rms_relative_uncertainty)
+        assert bv.batch_variances().size == n_batch
+    assert results[0] == pytest.approx(results[2], rel=1e-9) and results[1] == pytest.approx(results[2], rel=1e-9)
+    f, h = signal.sosfreqz(sos, worN=1 << 15, fs=fs)
+    expected = rms_relative_uncertainty(statistical_bandwidth_hz(f, np.abs(h) ** 2), batch_s * n_batch)
+    assert results[0] == pytest.approx(expected, rel=0.30)
+
+
+def test_batched_variance_needs_two_complete_batches():
+    bv = BatchedVariance(100)
+    bv.update(np.arange(150), np.random.default_rng(0).standard_normal(150))
+    assert np.isnan(bv.rms_relative_uncertainty)  # one complete batch and a partial one
+    assert bv.batch_variances().size == 1

@@ -61,8 +61,8 @@ def test_table_schemas(outcome):
     assert [e["experiment"] for e in t2["experiments"]] == [1, 2, 3, 4, 5, "floor"]
     floor = t2["noise_floor_rad"]
     for e in t2["experiments"]:
-        assert {"experiment", "a_z_rms_m_s2", "measured_rms_rad", "model_rms_rad", "model_with_floor_rad",
-                "model_lines_rms_rad", "lines_vs_welch", "run_length_s", "measured_norm", "model_norm",
+        assert {"experiment", "a_z_rms_m_s2", "measured_rms_rad", "measured_rms_u", "model_rms_rad",
+                "model_with_floor_rad", "model_lines_rms_rad", "lines_vs_welch", "run_length_s", "measured_norm", "model_norm",
                 "paper_measured_norm", "paper_model_norm"} <= set(e)
         assert e["model_with_floor_rad"] == pytest.approx((e["model_rms_rad"] ** 2 + floor**2) ** 0.5)
     # The noise floor: 3.5 s start-up and settling + one 2 s period; the controlled runs also have the
@@ -70,6 +70,8 @@ def test_table_schemas(outcome):
     assert t2["experiments"][-1]["run_length_s"] == 5.5
     assert all(e["run_length_s"] > 9.0 + 2.0 for e in t2["experiments"][:-1])
     assert t2["experiments"][-1]["measured_rms_rad"] == floor
+    # One measured period per run: no batch scatter to estimate the RMS's random error from.
+    assert all(e["measured_rms_u"] is None for e in t2["experiments"])
     assert t2["line_grid"]["period_s"] == 2.0
     assert t2["experiments"][0]["measured_norm"] == 1.0
 
