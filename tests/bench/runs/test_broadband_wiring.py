@@ -41,10 +41,11 @@ def test_default_schedule_and_run_length():
     bb_setup, bb_spec = run_plan(setup, runs["broadband"])
     assert bb_spec.analysis_start == 52 * 24000
     assert bb_setup.duration_s == 216.0 + 52.0
-    # Table 2 (controlled): the measured part is the run's length rounded up to whole 19 s periods.
+    # Table 2 (controlled): the measured part is at least the noise-limited record (177 s), rounded up to
+    # whole 19 s periods, however short --duration is.
     t2_setup, t2_spec = run_plan(setup, runs["table2_1"])
-    assert t2_spec.measured_periods == 1  # 10 s rounded up
-    assert round(t2_setup.duration_s * 24000) - t2_spec.analysis_start == 19 * 24000
+    assert t2_spec.measured_periods == 10
+    assert round(t2_setup.duration_s * 24000) - t2_spec.analysis_start == 10 * 19 * 24000
 
 
 def test_period_must_be_whole_samples():
