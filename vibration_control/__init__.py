@@ -32,10 +32,13 @@ from vibration_control.controller import (
 )
 from vibration_control.pretest import PretestParams, PretestResult
 from vibration_control.program import MultisineProgram, broadband_program, table2_program
+from vibration_control.random_control import RandomControlAccuracy, RandomController, RandomControllerParams
+from vibration_control.random_target import Coherence, RandomProgram, random_program
 from vibration_control.spec import DIRECTIONS, ControlSpec, DirectionSpec, LineGrid
 
 __all__ = [
     "DIRECTIONS",
+    "Coherence",
     "ControlAbort",
     "ControlAccuracy",
     "ControlSpec",
@@ -46,7 +49,12 @@ __all__ = [
     "MultisineProgram",
     "PretestParams",
     "PretestResult",
+    "RandomControlAccuracy",
+    "RandomController",
+    "RandomControllerParams",
+    "RandomProgram",
     "Schedule",
     "broadband_program",
+    "random_program",
     "table2_program",
 ]
