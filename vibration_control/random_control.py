@@ -10,21 +10,25 @@ Timeline (all sample indices fixed in advance; the drive never depends on how th
 arrive):
 
 1. the pre-test of the multi-sine mode (:mod:`vibration_control.pretest`): H(f) from drive to casing,
-   interpolated to the lines ``f_k = k / T_f`` of the controller's frame (``frame_s``), and the casing
+   interpolated to the drive lines ``k / T_f`` of the controller's frame (``frame_s``), and the casing
    noise floor; then ``quiet_s`` of silence;
 2. the drive: ``S_D = Z (lambda A) Z^H`` with ``Z = H^-1``, ``lambda`` the current level (``ramp_db``,
    then 0 dB) and ``A`` the *requested* response SDM, ``A = S_T`` at first. ``S_D`` is factorised and
    played as overlap-added half-sine-windowed random frames, one every ``T_f / 2``
    (:mod:`vibration_control.randomisation`); a new ``S_D`` takes effect at a frame boundary;
 3. *updates*: once the last frame of the previous ``S_D`` has ended and ``settle_s`` more have passed,
-   the response SDM ``S_Y`` is estimated over ``averages_per_update`` Welch segments (the frame length,
-   Hann, 50 % overlap: :class:`estimator.welch.WelchEstimator`), and the request is corrected, per line,
+   the response SDM ``S_Y`` is estimated over ``averages_per_update`` Welch segments (``segment_s``,
+   Hann, 50 % overlap: :class:`estimator.welch.WelchEstimator`) at the control lines ``k / T_e``, and the
+   request A (held at the control lines, interpolated to the drive lines) is corrected per line,
+   with ``Y = S_Y / lambda``: the PSDs by their ratio, the normalised cross-spectra
+   ``rho_ij = S_ij / sqrt(S_ii S_jj)`` by their difference,
 
-       A <- P+[A + g_n M o (S_T - S_Y / lambda)]
+       A_ii <- A_ii (S_T,ii / Y_ii)^g,   rho_A,ij <- rho_A,ij + g (rho_T,ij - rho_Y,ij),
 
-   (``P+``: the nearest positive semi-definite matrix; ``M`` masks the controlled directions; gain
-   ``g_n = max(1 / (n + 1), 1 / memory_updates)`` for the n-th update: the first update takes the full
-   step, the next ones average the estimates' scatter, as a stochastic approximation does). The next
+   the matrix of ``rho_A`` made positive semi-definite again (nearest such matrix, rescaled to a unit
+   diagonal, so that the coherences' scatter never moves the PSDs). The gain is
+   ``g_n = max(1 / (n + 1), 1 / memory_updates)`` at the n-th update: the first update takes the full
+   step, the next ones average the estimates' scatter, as a stochastic approximation does. The next
    ``S_D`` starts with the first frame that begins ``lead_s`` after the estimate's last sample, so
    transport latency never matters. ``updates_per_level`` updates at each ramp level, then
    ``control_updates`` at the full level;
@@ -35,10 +39,12 @@ Abort: at the end of every estimate (update or monitor window) the per-direction
 of ``diag S_Y`` are compared with the target of the current level (abort band ``abort_db``, only bands
 whose target lies ``min_snr_db`` above the pre-test's noise floor), and the window's RMS with
 ``rms_limit`` (also every pre-test period). A crossing raises
-:class:`vibration_control.controller.ControlAbort` at once, naming the direction and the band; no more
-drive is released.
+:class:`vibration_control.controller.ControlAbort` at once, naming the direction and the band of the
+worst crossing; no more drive is released.
 
-Why correct ``A`` rather than re-identify H: the pre-test's H is good to a few 0.1 % (it is the same
+Why a ratio for the PSDs: the additive correction ``A + g (S_T - Y)`` is its first-order form, but a
+single estimate a few dB high (a line's estimate from 20 averages scatters by 1 dB) drives it to zero
+or below, where a ratio only scales. Why correct ``A`` rather than re-identify H: the pre-test's H is good to a few 0.1 % (it is the same
 as the multi-sine mode's); what the inverse cannot foresee is systematic, chiefly the window's smoothing
 of the drive's sharp notches at the shaker's suspension modes (up to about 1 dB at a mode 1 Hz wide with
 2 s frames). Correcting the requested response with the measured error removes it whatever its cause,
@@ -73,14 +79,20 @@ class RandomControllerParams:
 
     pretest: PretestParams = table(PretestParams, "The low-level pre-test (as the multi-sine mode's).")
     frame_s: float = param(
-        2.0, "s", "Frame length T_f of the drive's random frames and of the Welch segments (lines every "
-        "1 / T_f); fs * frame_s must be an even whole number. The half-sine window smooths the drive SDM by "
-        "a kernel of second moment (1 / (2 T_f))^2, which fills the drive's notch at a shaker mode of "
-        "half-power bandwidth B by 1 + (1 / T_f)^2 / B^2: 2 s keeps it correctable (+1 dB) down to B = 1 Hz "
-        "(the suspension modes here: 1-1.6 Hz); 1 s frames would need more than the whole target there.",
+        4.0, "s", "Frame length T_f of the drive's random frames (drive lines every 1 / T_f); fs * frame_s "
+        "must be an even whole number. The half-sine window smooths the drive SDM by a kernel of second "
+        "moment (1 / (2 T_f))^2, which fills the drive's notch at a shaker mode of half-power bandwidth B by "
+        "about 1 + (1 / T_f)^2 / B^2 and mixes the directions there: with 2 s frames a 0.9 coherence fell to "
+        "0.8 at the suspension modes (B = 1-1.6 Hz here); 4 s frames leave 1/4 of that.",
+    )
+    segment_s: float = param(
+        2.0, "s", "Welch segment T_e of the response estimates (Hann, 50 % overlap): the control lines, every "
+        "1 / T_e, at which S_Y is compared with the target and the request corrected (interpolated to the "
+        "drive lines). Shorter than the frame: twice the averages in the same time, and the response's "
+        "SDM, unlike the drive's, is as smooth as the target. fs * segment_s must be an even whole number.",
     )
     averages_per_update: int = param(
-        20, "-", "Welch segments (hop T_f / 2) in each control estimate of S_Y, and in each monitoring window "
+        20, "-", "Welch segments (hop T_e / 2) in each control estimate of S_Y, and in each monitoring window "
         "of the measured segment: a line's scatter is 10 log10(e) sqrt(1.056 / K) = 1.0 dB at K = 20, a "
         "1/6-octave band's far less.",
     )
@@ -111,12 +123,12 @@ class RandomControllerParams:
     def __post_init__(self) -> None:
         if not isinstance(self.pretest, PretestParams):
             raise ValueError(f"pretest must be a PretestParams, got {type(self.pretest).__name__}")
-        for name in ("frame_s", "lead_s", "settle_s", "quiet_s"):
+        for name in ("frame_s", "segment_s", "lead_s", "settle_s", "quiet_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        if self.frame_s <= 0:
-            raise ValueError(f"frame_s must be positive, got {self.frame_s!r}")
+        if self.frame_s <= 0 or self.segment_s <= 0:
+            raise ValueError(f"frame_s and segment_s must be positive, got {self.frame_s!r}, {self.segment_s!r}")
         try:
             ramp = tuple(float(v) for v in self.ramp_db)
         except (TypeError, ValueError) as exc:
@@ -139,7 +151,7 @@ class RandomControlAccuracy(ControlAccuracy):
     """Control accuracy of a random run over its measured segment, from the signals only.
 
     As :class:`vibration_control.controller.ControlAccuracy`, for the controlled directions only, with
-    lines ``k / T_f`` and ``S_Y`` the Welch estimate over the measured segment: ``rms_error_db`` is the RMS
+    the control lines ``k / T_e`` and ``S_Y`` the Welch estimate over the measured segment: ``rms_error_db`` is the RMS
     over the control band's lines of ``10 log10(S_Y,ii / S_T,ii)``, ``worst_band_db`` the worst
     1/6-octave band of the band-integrated PSD. ``measured_periods`` is the number of Welch segments
     averaged (``averages``); ``noise_rms_db`` the RMS line error the estimate's own scatter gives,
@@ -214,6 +226,14 @@ class _WindowState:
         self.fed = 0
 
 
+def _even_samples(name: str, seconds: float, fs_hz: float) -> int:
+    n_float = seconds * fs_hz
+    n = int(round(n_float))
+    if abs(n - n_float) > 1e-9 * n_float or n % 2 or n < 4:
+        raise ValueError(f"fs_hz * {name} = {n_float:g} must be an even whole number of samples")
+    return n
+
+
 class RandomController:
     """Closed-loop MIMO random controller (see the module docstring).
 
@@ -241,15 +261,16 @@ class RandomController:
         r = np.asarray(casing_from_legs, dtype=float)
         if r.shape != (N_CHANNELS, N_CHANNELS) or not np.all(np.isfinite(r)):
             raise ValueError(f"casing_from_legs must be a finite 6x6 matrix, got shape {r.shape}")
-        n_float = params.frame_s * fs_hz
-        n = int(round(n_float))
-        if abs(n - n_float) > 1e-9 * n_float or n % 2 or n < 4:
-            raise ValueError(f"fs_hz * frame_s = {n_float:g} must be an even whole number of samples")
+        n, n_e = (_even_samples(name, getattr(params, name), fs_hz) for name in ("frame_s", "segment_s"))
         self.program, self.params, self.fs_hz = program, params, float(fs_hz)
         self._r = r
         self._n, self._hop = n, n // 2
-        self.grid = LineGrid.spanning(fs_hz, 1.0 / params.frame_s, *program.band_hz)
+        self._ne, self._hope = n_e, n_e // 2
+        self.grid = LineGrid.spanning(fs_hz, fs_hz / n_e, *program.band_hz)  # the control lines
+        self.drive_grid = LineGrid.spanning(fs_hz, fs_hz / n, *program.band_hz)
         f = self.grid.f_hz
+        f_d = self.drive_grid.f_hz
+        self._target_drive_diag = np.einsum("kii->ki", program.target_sdm(f_d)).real  # (n_drive, 6)
         self._target = program.target_sdm(f)  # (n_lines, 6, 6), full level
         diag = np.einsum("kii->ik", self._target).real  # (6, n_lines)
         self._target_diag = diag
@@ -258,12 +279,12 @@ class RandomController:
         self._lead = int(round(params.lead_s * fs_hz))
         self._settle = int(round(params.settle_s * fs_hz))
         if pretest is None:
-            self._pre = Pretest(params.pretest, fs_hz, float(f[0]), float(f[-1]))
+            self._pre = Pretest(params.pretest, fs_hz, float(min(f[0], f_d[0])), float(max(f[-1], f_d[-1])))
             self._n_pre, self._n_pre_period = self._pre.n_samples, self._pre.period_samples
         else:
             if not isinstance(pretest, PretestResult):
                 raise ValueError(f"pretest must be a PretestResult, got {type(pretest).__name__}")
-            if pretest.f_hz[0] > f[0] + 1e-9 or pretest.f_hz[-1] < f[-1] - 1e-9:
+            if pretest.f_hz[0] > min(f[0], f_d[0]) + 1e-9 or pretest.f_hz[-1] < max(f[-1], f_d[-1]) - 1e-9:
                 raise ValueError(f"the given pre-test's lines {pretest.f_hz[0]:g}-{pretest.f_hz[-1]:g} Hz do not "
                                  f"cover the program's {f[0]:g}-{f[-1]:g} Hz")
             self._pre, self._n_pre, self._n_pre_period = None, 0, 1
@@ -277,8 +298,8 @@ class RandomController:
         self._abort_db = np.array([d.abort_db for d in spec.directions])
         self._rms_limit = np.array([d.rms_limit if d.rms_limit > 0 else np.inf for d in spec.directions])
         self._build_timeline()
-        self._rand = FrameRandomiser(n, self.grid.bins, fs_hz, program.seed, self._s0)
-        self._welch = WelchParams(segment_length=n, overlap_fraction=0.5, nfft=n)
+        self._rand = FrameRandomiser(n, self.drive_grid.bins, fs_hz, program.seed, self._s0)
+        self._welch = WelchParams(segment_length=n_e, overlap_fraction=0.5, nfft=n_e)
         # run state
         self._observed = 0
         self._released = 0
@@ -302,7 +323,8 @@ class RandomController:
 
     # ------------------------------------------------------------------ timeline
     def _build_timeline(self) -> None:
-        p, n, hop, lead, settle = self.params, self._n, self._hop, self._lead, self._settle
+        p, hop, lead, settle = self.params, self._hop, self._lead, self._settle
+        n_e, hop_e = self._ne, self._hope
         k_u = p.averages_per_update
         s0 = self._n_pre + max(lead, int(round(p.quiet_s * self.fs_hz))) if self._n_pre else 0
         versions: list[_Version] = []
@@ -316,25 +338,25 @@ class RandomController:
                 versions.append(_Version(j, db))
                 w0 = s0 + (j + 1) * hop + settle  # the previous version's last frame ends at s0 + (j + 1) hop
                 windows.append(_Window(w0, k_u, len(versions) - 1, True, False))
-                end = w0 + n + (k_u - 1) * hop
+                end = w0 + n_e + (k_u - 1) * hop_e
                 j = -(-(end + lead - s0) // hop)  # first frame that starts lead after the estimate
         versions.append(_Version(j, 0.0))
         measurement = s0 + (j + 1) * hop + settle
-        k_m = max(1, -(-(int(np.ceil(self.program.measured_s * self.fs_hz)) - n) // hop) + 1)
+        k_m = max(1, -(-(int(np.ceil(self.program.measured_s * self.fs_hz)) - n_e) // hop_e) + 1)
         k = 0
         while k < k_m:
             kk = min(k_u, k_m - k)
-            windows.append(_Window(measurement + k * hop, kk, len(versions) - 1, False, True))
+            windows.append(_Window(measurement + k * hop_e, kk, len(versions) - 1, False, True))
             k += kk
-        self.n_total = measurement + n + (k_m - 1) * hop
+        self.n_total = measurement + n_e + (k_m - 1) * hop_e
         self._s0, self._versions, self._windows = s0, versions, windows
         self._first_frames = np.array([v.first_frame for v in versions])
         self.schedule = Schedule(pretest=0, ramp=s0, control=control_start, measurement=measurement,
-                                 end=self.n_total, period_samples=n, n_realisations=1, transient_periods=0,
+                                 end=self.n_total, period_samples=self._n, n_realisations=1, transient_periods=0,
                                  measured_periods=k_m)
 
     def _window_end(self, w: _Window) -> int:
-        return w.start + self._n + (w.n_avg - 1) * self._hop
+        return w.start + self._ne + (w.n_avg - 1) * self._hope
 
     # ------------------------------------------------------------------ drive
     def drive_ready(self) -> np.ndarray:
@@ -370,9 +392,24 @@ class RandomController:
         return self._frames[j]
 
     def _set_drive(self, version: int) -> None:
-        """The drive SDM factor of ``version`` from the current request A: ``Z sqrt(lambda) P+(A)^(1/2)``."""
+        """The drive SDM factor of ``version`` from the current request A: ``sqrt(lambda) Z A^(1/2)`` at the
+        drive lines, A interpolated from the control lines as PSD ratios to the target (linear) and
+        normalised cross-spectra (linear: a convex combination of PSD matrices is PSD)."""
         lam = 10.0 ** (self._versions[version].level_db / 10.0)
-        self._factors[version] = np.sqrt(lam) * (self._Z @ psd_factor(self._A))
+        f, f_d = self.grid.f_hz, self.drive_grid.f_hz
+        d_t = self._target_diag.T
+        d_a = np.einsum("kii->ki", self._A).real
+        ratio = np.where(d_t > 0, d_a / np.where(d_t > 0, d_t, 1.0), 0.0)
+        sq = np.sqrt(np.where(d_a > 0, d_a, 1.0))
+        rho = self._A / (sq[:, :, None] * sq[:, None, :])
+        d_new = self._target_drive_diag * np.array([np.interp(f_d, f, c) for c in ratio.T]).T
+        rho_d = (np.array([[np.interp(f_d, f, rho[:, i, j].real) for j in range(N_CHANNELS)]
+                           for i in range(N_CHANNELS)])
+                 + 1j * np.array([[np.interp(f_d, f, rho[:, i, j].imag) for j in range(N_CHANNELS)]
+                                  for i in range(N_CHANNELS)]))
+        s = np.sqrt(d_new)
+        a_d = np.transpose(rho_d, (2, 0, 1)) * s[:, :, None] * s[:, None, :]
+        self._factors[version] = np.sqrt(lam) * (self._Z @ psd_factor(a_d))
 
     # ------------------------------------------------------------------ measurement
     def observe(self, legs: np.ndarray) -> None:
@@ -420,8 +457,8 @@ class RandomController:
                 ev.append(w.start)
                 break
             fed = self._states[k].fed if k in self._states else 0
-            done = 0 if fed < self._n else (fed - self._n) // self._hop + 1
-            ev.append(w.start + self._n + done * self._hop)
+            done = 0 if fed < self._ne else (fed - self._ne) // self._hope + 1
+            ev.append(w.start + self._ne + done * self._hope)
         return max(min(ev), pos + 1)
 
     def _feed(self, pos: int, casing: np.ndarray) -> None:
@@ -464,7 +501,7 @@ class RandomController:
         """Z = H^-1 at the frame's lines, the noise floor, and the first drive SDM."""
         f = self.grid.f_hz
         try:
-            self._Z = np.linalg.inv(pre.at(f))
+            self._Z = np.linalg.inv(pre.at(self.drive_grid.f_hz))
         except np.linalg.LinAlgError as exc:
             raise ControlAbort("controller: abort: the drive-to-casing FRF of the pre-test is singular") from exc
         self._noise_psd = pre.noise_psd(f)  # (6, n_lines) [unit^2/Hz]
@@ -487,8 +524,8 @@ class RandomController:
         err = self._bands.error_db(power, self._target_diag * lam)  # NaN where not controlled
         checked = self._band_snr_db + level >= self.params.min_snr_db
         bad = checked & (np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None])
-        if bad.any():
-            i, b = np.argwhere(bad)[0]
+        if bad.any():  # name the worst crossing
+            i, b = np.unravel_index(np.argmax(np.where(bad, np.abs(np.nan_to_num(err)), -1.0)), bad.shape)
             raise ControlAbort(
                 f"controller: abort: {DIRECTIONS[i]}, 1/6-octave band {self._bands.label(b)} at "
                 f"{err[i, b]:+.1f} dB, beyond the +-{self._abort_db[i]:.1f} dB abort limit "
@@ -497,11 +534,33 @@ class RandomController:
             self._acc_sum += s_y * w.n_avg
             self._acc_avg += w.n_avg
         if w.update:
-            gain = max(1.0 / (self.iterations + 1), 1.0 / self.params.memory_updates)
-            corr = np.where(self._mask, self._target - s_y / lam, 0.0)
-            self._A = project_psd(self._A + gain * corr)
-            self.iterations += 1
+            self._correct(s_y / lam)
             self._set_drive(w.version + 1)
+
+    def _correct(self, y: np.ndarray) -> None:
+        """One correction of the request A from the full-level response estimate ``y`` (n_lines, 6, 6)."""
+        gain = max(1.0 / (self.iterations + 1), 1.0 / self.params.memory_updates)
+        live = self._mask
+        d_t = self._target_diag.T  # (n_lines, 6)
+        d_y = np.einsum("kii->ki", y).real
+        d_a = np.einsum("kii->ki", self._A).real
+        ok = (d_t > 0) & (d_y > 0) & (d_a > 0)
+        ratio = np.where(ok, d_t / np.where(ok, d_y, 1.0), 1.0)
+        d_new = np.where(ok, d_a * ratio**gain, d_a)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = [np.where(live, m / np.sqrt(dm[:, :, None] * dm[:, None, :]), 0.0)
+                   for m, dm in ((self._A, d_a), (y, d_y), (self._target, d_t))]
+        rho_a = np.nan_to_num(rho[0] + gain * (rho[2] - rho[1]))
+        idx = np.arange(N_CHANNELS)
+        rho_a[:, idx, idx] = np.where(d_t > 0, 1.0, 0.0)
+        # the nearest PSD matrix, back to unit diagonal (a congruence keeps it PSD): the coherence update
+        # never moves the PSDs the ratio update set
+        rho_a = project_psd(rho_a)
+        r = np.sqrt(np.einsum("kii->ki", rho_a).real)
+        r = np.where(r > 0, r, 1.0)
+        sq = np.sqrt(d_new)
+        self._A = rho_a * (sq / r)[:, :, None] * (sq / r)[:, None, :]
+        self.iterations += 1
 
     def _check_rms(self, rms: np.ndarray, when: str) -> None:
         over = rms > self._rms_limit
