@@ -32,7 +32,8 @@ from vibration_control.controller import (
 )
 from vibration_control.pretest import PretestParams, PretestResult
 from vibration_control.program import MultisineProgram, broadband_program, table2_program
-from vibration_control.random_control import RandomControlAccuracy, RandomController, RandomControllerParams
+from vibration_control.random_control import RandomControlAccuracy, RandomController
+from vibration_control.random_params import RandomControllerParams
 from vibration_control.random_target import Coherence, RandomProgram, random_program
 from vibration_control.spec import DIRECTIONS, ControlSpec, DirectionSpec, LineGrid
 

@@ -54,6 +54,7 @@ from paramdoc import documented, param, table
 from vibration_control.bands import Bands
 from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams, PretestResult
 from vibration_control.program import MultisineProgram
+from vibration_control.random_params import RandomControllerParams
 from vibration_control.spec import DIRECTIONS
 
 
@@ -64,9 +65,10 @@ class ControlAbort(RuntimeError):
 @documented
 @dataclass(frozen=True)
 class ControllerParams:
-    """Settings of the closed-loop multi-sine controller (the same for every platform and run)."""
+    """Settings of the closed-loop controller (the same for every platform and run): the multi-sine mode's,
+    the pre-test both modes share, and the random mode's (``random``)."""
 
-    pretest: PretestParams = table(PretestParams, "The low-level pre-test.")
+    pretest: PretestParams = table(PretestParams, "The low-level pre-test (both modes).")
     lead_s: float = param(
         0.25, "s", "Lead of the drive stream over the accelerometer stream: a new drive takes effect this long "
         "after the last sample it depends on (covers the transport and the platform's block size).",
@@ -97,10 +99,16 @@ class ControllerParams:
         "band stays within +2 dB with probability 0.999), e.g. on the first ramp level of a test near the "
         "noise floor.",
     )
+    random: RandomControllerParams = table(
+        RandomControllerParams, "The random mode (a target spectral density matrix of casing accelerations; "
+        "vibration_control.random_control); its pre-test is the one above.",
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.pretest, PretestParams):
             raise ValueError(f"pretest must be a PretestParams, got {type(self.pretest).__name__}")
+        if not isinstance(self.random, RandomControllerParams):
+            raise ValueError(f"random must be a RandomControllerParams, got {type(self.random).__name__}")
         for name in ("lead_s", "settle_s", "quiet_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:

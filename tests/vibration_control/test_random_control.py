@@ -152,8 +152,8 @@ def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
                       rms_limit=0.4 * full_rms)
     spec = type(base)(x=base.x, y=base.y, z=z, theta_x=base.theta_x, theta_y=base.theta_y, theta_z=base.theta_z)
     plant = Plant(scaled_platform(seed=9), FS)
-    params = RandomControllerParams(pretest=PretestParams(line_amplitude=5e-5))  # pre-test below the limit
-    ctl = RandomController(random_program(spec, 20.0, seed=4), params, FS, plant.casing_matrix)
+    ctl = RandomController(random_program(spec, 20.0, seed=4), RandomControllerParams(), FS, plant.casing_matrix,
+                           pretest_params=PretestParams(line_amplitude=5e-5))  # the pre-test below the limit
     with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.e-]+ beyond the [\d.e-]+ RMS "
                                            r"limit \(at -6 dB\)"):
         run_closed_loop(ctl, plant, 1000)

@@ -1,0 +1,81 @@
+"""Settings of the MIMO random controller (:mod:`vibration_control.random_control`); its pre-test is the
+multi-sine mode's (``ControllerParams.pretest``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from paramdoc import documented, param
+
+
+@documented
+@dataclass(frozen=True)
+class RandomControllerParams:
+    """Settings of the closed-loop MIMO random controller (the same for every platform and run)."""
+
+    frame_s: float = param(
+        4.0, "s", "Frame length T_f of the drive's random frames (drive lines every 1 / T_f); fs * frame_s "
+        "must be an even whole number. The half-sine window smooths the drive SDM by a kernel of second "
+        "moment (1 / (2 T_f))^2, which fills the drive's notch at a shaker mode of half-power bandwidth B by "
+        "about 1 + (1 / T_f)^2 / B^2 and mixes the directions there: with 2 s frames a 0.9 coherence fell to "
+        "0.8 at the suspension modes (B = 1-1.6 Hz here); 4 s frames leave 1/4 of that.",
+    )
+    segment_s: float = param(
+        2.0, "s", "Welch segment T_e of the response estimates (Hann, 50 % overlap): the control lines, every "
+        "1 / T_e, at which S_Y is compared with the target and the request corrected (interpolated to the "
+        "drive lines). Shorter than the frame: twice the averages in the same time, and the response's "
+        "SDM, unlike the drive's, is as smooth as the target. fs * segment_s must be an even whole number.",
+    )
+    averages_per_update: int = param(
+        20, "-", "Welch segments (hop T_e / 2) in each control estimate of S_Y, and in each monitoring window "
+        "of the measured segment: a line's scatter is 10 log10(e) sqrt(1.056 / K) = 1.0 dB at K = 20, a "
+        "1/6-octave band's far less.",
+    )
+    memory_updates: int = param(
+        8, "-", "The correction gain is 1 / (n + 1) at the n-th update (n = 0, 1, ...: the estimates are "
+        "averaged), never below 1 / memory_updates (so a slowly changing shaker is still followed).",
+    )
+    lead_s: float = param(
+        0.25, "s", "Lead of the drive stream over the accelerometer stream: a new drive SDM starts with the "
+        "first frame that begins this long after the last sample it depends on.",
+    )
+    settle_s: float = param(
+        1.0, "s", "Wait after the last frame of the previous drive SDM has ended before an estimate starts "
+        "(the shaker's transient: a 20 Hz mode with 3 % damping decays by e^-1 in 0.27 s).",
+    )
+    quiet_s: float = param(3.0, "s", "Silence between the pre-test and the first frame (its ring-down).")
+    ramp_db: tuple = param([-12.0, -6.0], "dB", "Levels of the ramp below the full level, in order.")
+    updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
+    control_updates: int = param(
+        4, "-", "Corrections at the full level before the measured segment (six in all with the ramp: the "
+        "correction's own scatter is then that of about 120 averages).",
+    )
+    min_snr_db: float = param(
+        10.0, "dB", "A 1/6-octave band is checked against the abort band only where its target at the current "
+        "level lies at least this far above the noise floor measured in the pre-test.",
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("frame_s", "segment_s", "lead_s", "settle_s", "quiet_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
+        if self.frame_s <= 0 or self.segment_s <= 0:
+            raise ValueError(f"frame_s and segment_s must be positive, got {self.frame_s!r}, {self.segment_s!r}")
+        try:
+            ramp = tuple(float(v) for v in self.ramp_db)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"ramp_db must be a list of numbers, got {self.ramp_db!r}") from exc
+        if any(not np.isfinite(v) or v >= 0 for v in ramp):
+            raise ValueError(f"ramp_db levels must be finite and below 0 dB, got {list(ramp)}")
+        object.__setattr__(self, "ramp_db", ramp)
+        for name, low in (("averages_per_update", 2), ("memory_updates", 1), ("updates_per_level", 1),
+                          ("control_updates", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        v = self.min_snr_db
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ValueError(f"min_snr_db must be a finite number, got {v!r}")
