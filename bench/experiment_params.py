@@ -79,6 +79,50 @@ class BroadbandControlSpec(ControlSpec):
     )
 
 
+SINGLE_DIRECTION_EXCITATIONS = ("open_loop", "controlled")
+
+
+@documented
+@dataclass(frozen=True)
+class SingleTranslation(DirectionSpec):
+    """Target of a translation in a controlled single-direction run: flat, about the casing level of the
+    open-loop run (0.6 N in y gives a_y = 0.068 m/s^2 RMS, 8.5e-6 (m/s^2)^2/Hz over 5-550 Hz)."""
+
+    frequencies_hz: tuple = param([5.0, 550.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([8.5e-6, 8.5e-6], "(m/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(0.3, "m/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class SingleRotation(DirectionSpec):
+    """Target of a rotation in a controlled single-direction run: flat, between the open-loop runs' casing
+    levels (0.1 N m gives alpha_Rx = 0.46 and alpha_Rz = 0.24 rad/s^2 RMS): 0.33 rad/s^2 over 5-550 Hz."""
+
+    frequencies_hz: tuple = param([5.0, 550.0], "Hz", "Breakpoint frequencies of the target PSD.")
+    levels: tuple = param([2.0e-4, 2.0e-4], "(rad/s^2)^2/Hz", "One-sided target PSD at the breakpoints.")
+    tolerance_db: float = param(3.0, "dB", "Tolerance band of every 1/6-octave band level.")
+    abort_db: float = param(6.0, "dB", "Abort band of every 1/6-octave band level (of the current level).")
+    rms_limit: float = param(1.5, "rad/s^2", "The run stops when the measured RMS exceeds this (4x the target).")
+
+
+@documented
+@dataclass(frozen=True)
+class SingleDirectionControlSpec(ControlSpec):
+    """The controlled single-direction runs' test specification: each run controls its own direction's
+    casing acceleration at the meter origin to this PSD and asks the other five for none."""
+
+    x: DirectionSpec = table(SingleTranslation, "a_x [m/s^2].")
+    y: DirectionSpec = table(SingleTranslation, "a_y [m/s^2].")
+    z: DirectionSpec = table(SingleTranslation, "a_z [m/s^2].")
+    theta_x: DirectionSpec = table(SingleRotation, "alpha_Rx [rad/s^2].")
+    theta_y: DirectionSpec = table(SingleRotation, "alpha_Ry [rad/s^2].")
+    theta_z: DirectionSpec = table(SingleRotation, "alpha_Rz [rad/s^2].")
+    control_band_hz: tuple = param([5.0, 500.0], "Hz", "Band of the reported control error (issue 9: 5-500 Hz).")
+
+
 @documented
 @dataclass(frozen=True)
 class SingleDirectionParams:
@@ -93,8 +137,23 @@ class SingleDirectionParams:
     drive_on: bool = param(
         False, "", "The meter's drive is off in the transmissibility runs, so the drive line does not mask mode 3."
     )
+    excitation: str = param(
+        "open_loop", "",
+        '"open_loop" (the paper\'s runs): the band-limited random force of force_rms through the controller\'s '
+        'static force->coil transformation; "controlled": the MIMO random controller ([controller.random], '
+        "pre-test [controller.pretest]) reaches the casing PSD of `control` in the run's direction and asks "
+        "the other five for no motion, from its drive and the leg accelerometers alone; the run is then longer "
+        "than duration_s (its measured segment) by the pre-test, the ramp and the corrections.",
+    )
+    control: ControlSpec = table(
+        SingleDirectionControlSpec, "The test specification of the controlled runs (excitation = \"controlled\").",
+    )
 
     def __post_init__(self) -> None:
+        if self.excitation not in SINGLE_DIRECTION_EXCITATIONS:
+            raise ValueError(f"excitation must be one of {SINGLE_DIRECTION_EXCITATIONS}, got {self.excitation!r}")
+        if not isinstance(self.control, ControlSpec):
+            raise ValueError(f"control must be a ControlSpec, got {type(self.control).__name__}")
         if not isinstance(self.directions, list | tuple) or not all(d in CARTESIAN_AXES for d in self.directions):
             raise ValueError(f"directions must be among {', '.join(CARTESIAN_AXES)}, got {self.directions!r}")
         object.__setattr__(self, "directions", tuple(self.directions))

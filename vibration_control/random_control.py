@@ -32,8 +32,9 @@ arrive):
    ``S_D`` starts with the first frame that begins ``lead_s`` after the estimate's last sample, so
    transport latency never matters. ``updates_per_level`` updates at each ramp level, then
    ``control_updates`` at the full level;
-4. the measured segment: the drive SDM frozen, ``RandomProgram.measured_s`` (whole frame hops) estimated
-   for the accuracy report, and monitored in windows of ``averages_per_update`` segments.
+4. the measured segment: the drive SDM frozen, ``RandomProgram.measured_s`` (whole segment hops)
+   estimated for the accuracy report, and monitored in windows of ``averages_per_update`` segments (the
+   last one up to twice as long: it takes the remainder).
 
 Abort: at the end of every estimate (update or monitor window) the per-direction 1/6-octave band levels
 of ``diag S_Y`` are compared with the target of the current level (abort band ``abort_db``, only bands
@@ -273,10 +274,11 @@ class RandomController:
                 j = -(-(end + lead - s0) // hop)  # first frame that starts lead after the estimate
         versions.append(_Version(j, 0.0))
         measurement = s0 + (j + 1) * hop + settle
-        k_m = max(1, -(-(int(np.ceil(self.program.measured_s * self.fs_hz)) - n_e) // hop_e) + 1)
+        # (1e-6: a length given as whole segments, (n_e + (k - 1) hop_e) / fs, gives k despite rounding)
+        k_m = max(1, -(-(int(np.ceil(self.program.measured_s * self.fs_hz - 1e-6)) - n_e) // hop_e) + 1)
         k = 0
-        while k < k_m:
-            kk = min(k_u, k_m - k)
+        while k < k_m:  # monitoring windows of k_u segments, the last one taking the remainder (a short
+            kk = k_u if k_m - k >= 2 * k_u else k_m - k  # window's scatter would cross the abort band itself)
             windows.append(_Window(measurement + k * hop_e, kk, len(versions) - 1, False, True))
             k += kk
         self.n_total = measurement + n_e + (k_m - 1) * hop_e

@@ -8,7 +8,10 @@ gives every drive sample computable now, ``(6, m)`` coil current commands [A] (`
 
 The broadband run (``[experiments.broadband] program = "controlled"``) plays a :class:`ClosedLoopProgram`:
 the closed-loop controller (:class:`vibration_control.Controller`, ``[controller]``) reaching the casing
-targets of its test specification from the leg accelerometers alone. The runs that are not controlled
+targets of its test specification from the leg accelerometers alone; so do the controlled Table 2 runs
+and, with ``[experiments.single_direction] excitation = "controlled"``, the single-direction runs, whose
+random target SDM the random mode reaches (:class:`vibration_control.RandomController`,
+``[controller.random]``). The runs that are not controlled
 play an :class:`OpenLoopProgram`: a force generator (the single-direction random forces of Fig. 8, the
 Table 2 disturbances, the broadband run's force-space multi-sine when ``program = "open_loop"``) through the controller's static output
 transformation, Cartesian force/moment -> coil currents ``i = R^T F / gain`` from the actuator geometry
@@ -18,6 +21,7 @@ transformation, as a real controller's output stage is given one, not a dynamic 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Protocol
@@ -28,7 +32,17 @@ from bench.runs.broadband import broadband_plan
 from bench.runs.setup import Excitation, LabSetup, RunSpec, force_source, run_setup
 from stewart.accelerometers import CasingReconstructor
 from stewart.linear import force_to_current
-from vibration_control import ControlSpec, Controller, DirectionSpec, LineGrid, broadband_program, table2_program
+from vibration_control import (
+    ControlSpec,
+    Controller,
+    DirectionSpec,
+    LineGrid,
+    RandomController,
+    broadband_program,
+    random_program,
+    table2_program,
+)
+from vibration_control.spec import DIRECTIONS
 
 
 @dataclass(frozen=True)
@@ -124,16 +138,44 @@ def run_program(setup: LabSetup, spec: RunSpec, n_total: int, lead: int) -> Open
 
 def controlled(setup: LabSetup, spec: RunSpec) -> bool:
     """Whether run ``spec`` is played by the closed-loop controller."""
-    if spec.excitation is Excitation.CONTROLLED:
+    if spec.excitation in (Excitation.CONTROLLED, Excitation.CONTROLLED_RANDOM):
         return True
     return spec.excitation is Excitation.PERIODIC and setup.experiments.broadband.program == "controlled"
 
 
-def run_controller(setup: LabSetup, spec: RunSpec) -> Controller:
-    """The closed-loop controller of a controlled run (broadband or Table 2)."""
+def run_controller(setup: LabSetup, spec: RunSpec) -> Controller | RandomController:
+    """The closed-loop controller of a controlled run (broadband, Table 2 or single direction)."""
     if spec.excitation is Excitation.CONTROLLED:
         return table2_controller(setup, spec)
+    if spec.excitation is Excitation.CONTROLLED_RANDOM:
+        return single_direction_controller(setup, spec)
     return broadband_controller(setup, spec)
+
+
+def random_measured_segments(setup: LabSetup) -> int:
+    """Welch segments of a controlled random run's measured segment: ``duration_s`` rounded up to whole
+    segment hops (at least one segment; ``[controller.random] segment_s``, 50 % overlap)."""
+    n_e = int(round(setup.controller.random.segment_s * setup.fs_hz))
+    n = int(math.ceil(setup.duration_s * setup.fs_hz - 1e-6))
+    return max(1, -(-(n - n_e) // (n_e // 2)) + 1)
+
+
+def single_direction_controller(setup: LabSetup, spec: RunSpec) -> RandomController:
+    """The random controller of a controlled single-direction run: the casing PSD of the run's direction
+    (``[experiments.single_direction] control``; the other directions asked for no motion) held over
+    ``spec.measured_periods`` Welch segments (or those of the run's length when the spec does not say).
+
+    Configured with the leg accelerometers' geometry (Eq. 30), never with the platform's dynamics.
+    """
+    (i,) = np.flatnonzero(spec.casing_rms)
+    params = setup.controller.random
+    k = spec.measured_periods or random_measured_segments(setup)
+    n_e = int(round(params.segment_s * setup.fs_hz))
+    measured_s = (n_e + (k - 1) * (n_e // 2)) / setup.fs_hz
+    program = random_program(setup.experiments.single_direction.control, measured_s, spec.seed,
+                             controlled=(DIRECTIONS[i],))
+    return RandomController(program, params, setup.fs_hz, CasingReconstructor(setup.platform).matrix,
+                            pretest_params=setup.controller.pretest)
 
 
 def table2_spec(shape: ControlSpec, grid: LineGrid, casing_rms: np.ndarray) -> ControlSpec:
@@ -181,11 +223,12 @@ def broadband_controller(setup: LabSetup, spec: RunSpec) -> Controller:
 
 
 class ClosedLoopProgram:
-    """A :class:`vibration_control.Controller` as the controller node's program."""
+    """A :class:`vibration_control.Controller` or :class:`vibration_control.RandomController` as the
+    controller node's program."""
 
     crest_factor = None
 
-    def __init__(self, controller: Controller) -> None:
+    def __init__(self, controller: Controller | RandomController) -> None:
         self.controller = controller
         self.n_total = controller.n_total
         self.schedule = controller.schedule
@@ -210,6 +253,8 @@ def run_plan(setup: LabSetup, spec: RunSpec) -> tuple[LabSetup, RunSpec]:
         # Fixed here, from the length asked for, so that every node builds the same schedule from the
         # run's (controller-length) setup.
         spec = replace(spec, measured_periods=setup.table2_periods())
+    if spec.excitation is Excitation.CONTROLLED_RANDOM and not spec.measured_periods:
+        spec = replace(spec, measured_periods=random_measured_segments(setup))
     ctl = run_controller(setup, spec)
     if spec.drive_on:  # the meter's drive start-up is left out too (it ends long before the measurement)
         setup = replace(setup, discard_samples=setup.drive_on_discard_samples)

@@ -2,7 +2,9 @@
 
 Runs (``[experiments]``):
 
-* ``single_<direction>``: band-limited random force in one platform direction, drive off (Fig. 8);
+* ``single_<direction>``: band-limited random force in one platform direction, drive off (Fig. 8); or,
+  with ``[experiments.single_direction] excitation = "controlled"``, the casing PSD of that direction
+  reached by the MIMO random controller;
 * ``broadband``: an orthogonal periodic multi-sine in all six force directions, drive off (Fig. 9,
   Table 1); its length is its schedule's (:mod:`bench.runs.broadband`, :func:`run_setup`);
 * ``table2_<k>``: disturbances in all six directions at the five levels of Table 2, drive on, Delta-phi
@@ -71,6 +73,10 @@ class Excitation(enum.StrEnum):
     CONTROLLED = "controlled"
     """Table 2's multi-sine on its designed line grid in casing space, reached by the closed-loop
     controller to ``casing_rms`` ([experiments.table2_control] spec, [controller])."""
+    CONTROLLED_RANDOM = "controlled_random"
+    """A single-direction run's casing PSD ([experiments.single_direction] control), reached by the random
+    controller ([controller.random]); ``casing_rms`` is the target's RMS in the run's direction, 0 in the
+    others (asked for no motion)."""
 
 
 @dataclass(frozen=True)
@@ -101,8 +107,9 @@ class RunSpec:
         in a controlled run (the test plan, set by :func:`bench.runs.programs.run_plan`); 0 otherwise, and
         then ``[experiments] discard_s`` applies.
     measured_periods : int
-        Whole multi-sine periods a controlled Table 2 run records once converged (set by
-        :func:`bench.runs.programs.run_plan` from the run's length, rounded up); 0 before.
+        Whole multi-sine periods a controlled Table 2 run records once converged, or the Welch segments of
+        a controlled random run's measured segment (set by :func:`bench.runs.programs.run_plan` from the
+        run's length, rounded up); 0 before.
     """
 
     name: str
@@ -135,7 +142,8 @@ class RunSpec:
             object.__setattr__(self, name, arr)
         if self.excitation in (Excitation.RANDOM, Excitation.PERIODIC) and self.force_rms is None:
             raise ValueError(f"spec.force_rms is needed for a {self.excitation.value} excitation")
-        if self.excitation in (Excitation.MULTISINE, Excitation.CONTROLLED) and self.casing_rms is None:
+        if (self.excitation in (Excitation.MULTISINE, Excitation.CONTROLLED, Excitation.CONTROLLED_RANDOM)
+                and self.casing_rms is None):
             raise ValueError(f"spec.casing_rms is needed for a {self.excitation.value} excitation")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
             raise ValueError(f"spec.seed must be an integer >= 0, got {self.seed!r}")
@@ -281,8 +289,17 @@ def campaign_runs(setup: LabSetup) -> list[RunSpec]:
     runs: list[RunSpec] = []
     single = ex.single_direction
     for k, (direction, level) in enumerate(zip(single.directions, single.force_rms, strict=True)):
+        i = CARTESIAN_AXES.index(direction)
+        if single.excitation == "controlled":  # the controller finds the drive: no force level
+            target = np.zeros(6)
+            d = single.control.directions[i]
+            f = np.linspace(d.frequencies_hz[0], d.frequencies_hz[-1], 4096)
+            target[i] = np.sqrt(np.trapezoid(d.psd(f), f))
+            runs.append(RunSpec(f"single_{direction}", RunKind.SINGLE, single.drive_on, Excitation.CONTROLLED_RANDOM,
+                                None, target, rnd.seed + 10 * k))
+            continue
         force = np.zeros(6)
-        force[CARTESIAN_AXES.index(direction)] = level
+        force[i] = level
         runs.append(RunSpec(f"single_{direction}", RunKind.SINGLE, single.drive_on, Excitation.RANDOM, force, None,
                             rnd.seed + 10 * k))
     bb = ex.broadband
@@ -329,7 +346,7 @@ def run_setup(setup: LabSetup, spec: RunSpec) -> LabSetup:
 
 def force_source(setup: LabSetup, spec: RunSpec):
     """The force generator of a run and the multi-sine's crest factor (None for random)."""
-    if spec.excitation is Excitation.CONTROLLED:
+    if spec.excitation in (Excitation.CONTROLLED, Excitation.CONTROLLED_RANDOM):
         raise ValueError(f"run {spec.name} is controlled: its drive comes from the controller, not a force source")
     if spec.excitation is Excitation.PERIODIC:
         ms = PeriodicForces(replace(setup.experiments.broadband, force_rms=tuple(spec.force_rms), seed=spec.seed),
