@@ -17,6 +17,15 @@ Use (e.g. in a controller node between the leg accelerometers and the coils' dri
         ctl.observe(legs)                # (6, n) leg accelerometers [m/s^2], any n; raises ControlAbort
     ctl.accuracy().as_dict()             # per direction RMS line error, worst 1/6-octave band, SNR, ...
 
+The random mode (:mod:`~vibration_control.random_target`, :mod:`~vibration_control.randomisation`,
+:mod:`~vibration_control.random_control`) reaches a 6x6 spectral density matrix of the casing accelerations
+instead, with the same pre-test and the same node interface::
+
+    program = random_program(spec, measured_s=60.0, seed=run_seed,
+                             coherences=(Coherence("y", "theta_x", 0.6, 45.0),))   # default uncorrelated
+    ctl = RandomController(program, ControllerParams().random, fs_hz, casing_from_legs,
+                           pretest_params=ControllerParams().pretest)
+
 ``ctl.n_total`` is the run's length [samples] and ``ctl.schedule`` where its segments begin (pre-test,
 ramp, control, measurement, end; the measurement segment is what an estimator analyses). The drive runs
 ``ControllerParams.lead_s`` ahead of the accelerometer samples observed; a later run on the same set-up

@@ -45,11 +45,14 @@ worst crossing; no more drive is released.
 
 Why a ratio for the PSDs: the additive correction ``A + g (S_T - Y)`` is its first-order form, but a
 single estimate a few dB high (a line's estimate from 20 averages scatters by 1 dB) drives it to zero
-or below, where a ratio only scales. Why correct ``A`` rather than re-identify H: the pre-test's H is good to a few 0.1 % (it is the same
-as the multi-sine mode's); what the inverse cannot foresee is systematic, chiefly the window's smoothing
-of the drive's sharp notches at the shaker's suspension modes (up to about 1 dB at a mode 1 Hz wide with
-2 s frames). Correcting the requested response with the measured error removes it whatever its cause,
-without a model of it.
+or below, where a ratio only scales. Why correct ``A`` rather than re-identify H: the pre-test's H is
+good to a few 0.1 % (it is the multi-sine mode's); what the inverse cannot foresee is systematic, chiefly
+the frames' window smoothing the drive's sharp notches at the shaker's suspension modes, which also
+mixes the directions there (with 2 s frames a 0.9 coherence came out 0.8 at the modes). Correcting the
+requested response with the measured error removes what remains whatever its cause, without a model of
+it. Why drive frames longer than the Welch segments: the drive SDM has the shaker's sharp features, the
+response SDM only the target's smooth ones; 4 s frames smooth the former four times less than 2 s ones,
+and 2 s segments give twice the averages of 4 s ones in the same time.
 """
 
 from __future__ import annotations
@@ -147,6 +150,8 @@ class _Window:
 
 
 class _WindowState:
+    """A window in progress: its Welch estimator, the sum of squares for its RMS, the samples fed."""
+
     def __init__(self, welch: WelchEstimator) -> None:
         self.welch = welch
         self.sumsq = np.zeros(N_CHANNELS)

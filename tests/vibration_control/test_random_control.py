@@ -2,6 +2,7 @@
 platforms the controller was not tuned on, specified coherences reached, aborts named and prompt, a
 drive independent of the accelerometer block size."""
 
+import json
 import re
 
 import numpy as np
@@ -97,6 +98,8 @@ def test_a_single_direction_target_leaves_the_other_directions_quiet():
     acc = ctl.accuracy()
     assert acc.directions == ("y",) and acc.pairs == ()
     _assert_on_target(acc)
+    d = json.loads(json.dumps(ctl.accuracy_dict()))  # plain data, for the node's status
+    assert d["kind"] == "random" and list(d["directions"]) == ["y"] and d["measured_periods"] == d["averages"] == 59
     # the casing moves in y: the other translations at least 30 dB below it over the control band
     s = ctl.measured_sdm()
     band = (ctl.grid.f_hz >= 5.0) & (ctl.grid.f_hz <= 500.0)
