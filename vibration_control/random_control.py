@@ -51,8 +51,8 @@ the frames' window smoothing the drive's sharp notches at the shaker's suspensio
 mixes the directions there (with 2 s frames a 0.9 coherence came out 0.8 at the modes). Correcting the
 requested response with the measured error removes what remains whatever its cause, without a model of
 it. Why drive frames longer than the Welch segments: the drive SDM has the shaker's sharp features, the
-response SDM only the target's smooth ones; 4 s frames smooth the former four times less than 2 s ones,
-and 2 s segments give twice the averages of 4 s ones in the same time.
+response SDM only the target's smooth ones; 8 s frames smooth the former 16 times less than 2 s ones,
+and 2 s segments give four times the averages of 8 s ones in the same time.
 """
 
 from __future__ import annotations

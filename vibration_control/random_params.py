@@ -16,11 +16,12 @@ class RandomControllerParams:
     """Settings of the closed-loop MIMO random controller (the same for every platform and run)."""
 
     frame_s: float = param(
-        4.0, "s", "Frame length T_f of the drive's random frames (drive lines every 1 / T_f); fs * frame_s "
+        8.0, "s", "Frame length T_f of the drive's random frames (drive lines every 1 / T_f); fs * frame_s "
         "must be an even whole number. The half-sine window smooths the drive SDM by a kernel of second "
         "moment (1 / (2 T_f))^2, which fills the drive's notch at a shaker mode of half-power bandwidth B by "
-        "about 1 + (1 / T_f)^2 / B^2 and mixes the directions there: with 2 s frames a 0.9 coherence fell to "
-        "0.8 at the suspension modes (B = 1-1.6 Hz here); 4 s frames leave 1/4 of that.",
+        "about 1 + (1 / T_f)^2 / B^2 and mixes the directions there (B = 1-1.6 Hz here): a 0.9 coherence came "
+        "out 0.8 at the suspension modes with 2 s frames, and a 0.6 one 0.48 with 4 s frames (0.54-0.66 in "
+        "every band with 8 s). A new drive SDM waits for the last frame of the previous one, T_f / 2.",
     )
     segment_s: float = param(
         2.0, "s", "Welch segment T_e of the response estimates (Hann, 50 % overlap): the control lines, every "

@@ -80,12 +80,10 @@ def test_specified_coherences_and_phases_are_reached():
         assert acc.coherence_target[k] == pytest.approx(c.coherence)
         assert abs(acc.coherence_measured[k] - c.coherence) < 0.03, acc.as_dict()["coherence"]
         assert abs(acc.phase_measured_deg[k] - c.phase_deg) < 3.0, acc.as_dict()["coherence"]
-        # and in the 1/6-octave bands: within 0.1 in nine bands of ten. A band of a few lines scatters by
-        # about 0.05 (one standard deviation, gamma^2 = 0.6, two lines) from the 99 averages alone, and the
-        # corrections add their own scatter
+        # and in every 1/6-octave band of the control band (a band of one or two lines scatters by about
+        # 0.05, one standard deviation at gamma^2 = 0.6, from the 99 averages alone)
         band, _ = _band_coherence(ctl, *c.indices)
-        err = np.abs(band - c.coherence)
-        assert np.mean(err < 0.1) >= 0.9 and np.all(err < 0.15), band
+        assert np.all(np.abs(band - c.coherence) < 0.1), band
     others = [k for k, p in enumerate(acc.pairs) if p not in ("x-z", "y-theta_x")]
     assert np.all(acc.coherence_measured[others] < 0.05)
 
