@@ -2,8 +2,9 @@
 direction from the leg accelerometers, and the estimator analyses the controller's measured segment."""
 
 import numpy as np
+import pytest
 
-from bench.config import load_config, merge
+from bench.config import ConfigError, load_config, merge
 from bench.lab.executor import run_in_process
 from bench.runs.programs import run_plan
 from bench.runs.setup import Excitation, campaign_runs, lab_setup
@@ -45,3 +46,11 @@ def test_controlled_single_direction_run_reaches_its_casing_psd_in_its_direction
     # the controller's own accuracy, from 23 averages of 1 s: a line scatters by 0.93 dB
     y = accuracy["directions"]["y"]
     assert y["rms_error_db"] < 1.5 and abs(y["worst_band_db"]) < 3.0, accuracy
+
+
+def test_the_default_single_direction_runs_stay_open_loop_and_a_bad_excitation_is_named():
+    setup = lab_setup(load_config())
+    runs = [r for r in campaign_runs(setup) if r.kind == "single"]
+    assert [r.excitation for r in runs] == [Excitation.RANDOM] * 3 and all(r.force_rms is not None for r in runs)
+    with pytest.raises(ConfigError, match=r"experiments.single_direction.excitation.*open_loop.*controlled"):
+        lab_setup(merge(load_config(), {"experiments": {"single_direction": {"excitation": "closed"}}}))
