@@ -2,16 +2,19 @@
 
 A drive SDM ``S_D(f_k)`` (n_lines, 6, 6) on the lines ``f_k = k fs / N`` of a frame of N samples is
 factorised ``S_D = L L^H`` (:func:`psd_factor`: eigen-decomposition, negative eigenvalues clipped, so a
-rank-deficient or slightly indefinite matrix is handled). Frame j is one period of the random
-multi-sine with line vectors ``X_k = sqrt(N fs / 2) L_k xi_k``, ``xi_k`` standard complex Gaussian
-(a new draw per frame from the seed and j), so that ``E|line power|`` is ``S_D df`` (the one-sided line
-convention of :mod:`vibration_control.spec`). Each frame is multiplied by the half-sine window
-``w[n] = sin(pi (n + 1/2) / N)`` and the frames, starting every ``N / 2`` samples, are added: since
-``w[n]^2 + w[n + N/2]^2 = 1``, the sum has the frames' variance at every sample, and as a sum of
-independent Gaussian frames it is a stationary Gaussian signal (Smallwood and Paez, "A frequency domain
-method for the generation of partially coherent normal stationary time domain signals", 1993) whose
-SDM is ``S_D`` smoothed by the window's spectral kernel (main lobe +-1.5 lines, second moment
-``(df / 2)^2``).
+rank-deficient or slightly indefinite matrix is handled). Frame j is one period of the random-phase
+multi-sine with line vectors ``X_k = sqrt(N fs / 2) L_k u_k``, ``u_k`` six independent unit phasors
+``exp(j theta)`` (a new draw per frame from the seed and j), so that ``E[X_k X_k^H]`` is
+``S_D (N fs / 2)``: the line power is ``S_D df`` (the one-sided line convention of
+:mod:`vibration_control.spec`). Random phases of constant magnitude, not complex Gaussian lines: the same
+SDM, but a frame's line powers scatter less, and so do the estimates (0.52 instead of 0.60 dB RMS line
+error over 99 averages in the tests); each frame is Gaussian by the central limit theorem over its lines.
+Each frame is multiplied by the half-sine window ``w[n] = sin(pi (n + 1/2) / N)`` and the frames,
+starting every ``N / 2`` samples, are added: since ``w[n]^2 + w[n + N/2]^2 = 1``, the sum has the frames'
+variance at every sample, and as a sum of independent frames it is a stationary Gaussian signal
+(Smallwood's time-domain randomisation; Smallwood and Paez, "A frequency domain method for the
+generation of partially coherent normal stationary time domain signals", 1993) whose SDM is ``S_D``
+smoothed by the window's spectral kernel (main lobe +-1.5 lines, second moment ``(df / 2)^2``).
 
 Frames are aligned to absolute sample indices (frame j covers ``[start + j N/2, start + j N/2 + N)``),
 so any sample's value depends only on the two frames that cover it, not on when it is computed.
@@ -85,7 +88,7 @@ class FrameRandomiser:
         """Frame j (6, N), windowed, for the SDM factor ``factor`` (n_lines, 6, 6) [drive units]."""
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, int(j)]))
         m = factor.shape[-1]
-        xi = (rng.standard_normal((self.bins.size, m)) + 1j * rng.standard_normal((self.bins.size, m))) / np.sqrt(2)
+        xi = np.exp(2j * np.pi * rng.random((self.bins.size, m)))
         spec = np.zeros((factor.shape[1], self.n // 2 + 1), dtype=complex)
         spec[:, self.bins] = self._scale * np.einsum("kij,kj->ik", factor, xi)
         return fft.irfft(spec, n=self.n, axis=-1) * self.window

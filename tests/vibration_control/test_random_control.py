@@ -62,7 +62,7 @@ def test_random_run_reaches_a_non_flat_target_sdm(frequency, mass):
     assert acc.iterations == 6  # two ramp levels and four at full level: the default settings
     assert acc.averages == 99 and acc.pretest_s == pytest.approx(36.0)
     # what is left is mostly the estimate's own scatter (0.45 dB for 99 averages), not a control error
-    assert np.all(acc.rms_error_db < 1.6 * acc.noise_rms_db), acc.as_dict()
+    assert np.all(acc.rms_error_db < 1.35 * acc.noise_rms_db), acc.as_dict()
     # uncorrelated target: every pair's measured coherence is the estimate's small bias
     assert np.all(acc.coherence_measured < 0.05), dict(zip(acc.pairs, acc.coherence_measured, strict=True))
 
