@@ -84,9 +84,10 @@ class RandomControlAccuracy(ControlAccuracy):
     the control lines ``k / T_e`` and ``S_Y`` the Welch estimate over the measured segment: ``rms_error_db`` is the RMS
     over the control band's lines of ``10 log10(S_Y,ii / S_T,ii)``, ``worst_band_db`` the worst
     1/6-octave band of the band-integrated PSD. ``measured_periods`` is the number of Welch segments
-    averaged (``averages``); ``noise_rms_db`` the RMS line error the estimate's own scatter gives,
-    ``10 log10(e) sqrt(1.056 / K)`` (Hann, 50 % overlap), below which no random controller's error can
-    be measured in that time.
+    averaged (``averages``); ``noise_rms_db`` the RMS line error the estimate's own scatter gives for a
+    Gaussian signal, ``10 log10(e) sqrt(1.056 / K)`` (Hann, 50 % overlap): a random controller's error
+    cannot be measured much below it in that time (the random-phase frames scatter a little less: 0.52 dB
+    was measured with 0.58 predicted at 24 kHz, 59 averages).
 
     Additional attributes
     ---------------------
