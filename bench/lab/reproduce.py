@@ -226,11 +226,14 @@ def control_markdown(results: Mapping[str, RunResult], fs_hz: float) -> list[str
             lines += ["## Shaker control", "",
                       "The controlled runs' drive comes from the controller node, which sees only its drive and "
                       "the six leg accelerometers (casing accelerations by Eq. 30). Control error per direction "
-                      "over the measured periods, from the accelerometers: RMS over the lines of "
-                      "10 log10(measured / target line power), and the worst 1/6-octave band.", ""]
+                      "over the measured segment, from the accelerometers: RMS over the lines of "
+                      "10 log10(measured / target) (line power of a multi-sine, Welch PSD of a random run), and "
+                      "the worst 1/6-octave band.", ""]
+        measured = (f"{acc['averages']} Welch averages" if acc.get("kind") == "random"
+                    else f"{acc['measured_periods']} measured periods")
         lines += [f"Run `{name}`: pre-test {acc['pretest_s']:g} s, measurement from "
                   f"{sch['measurement'] / fs_hz:g} s of {sch['end'] / fs_hz:g} s, {acc['iterations']} corrections, "
-                  f"{acc['measured_periods']} measured periods, control band "
+                  f"{measured}, control band "
                   f"{acc['control_band_hz'][0]:g}-{acc['control_band_hz'][1]:g} Hz, within tolerance: "
                   f"{'yes' if acc['within_tolerance'] else 'no'}.", "",
                   "| direction | rms_error_db | worst_band_db | worst_band | tolerance_db |", "|---|---|---|---|---|"]
