@@ -170,6 +170,12 @@ class SensorNoise:
             raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
         self._rng = np.random.default_rng(params.seed if run_seed is None else [params.seed, int(run_seed)])
 
+    @property
+    def generator(self) -> np.random.Generator:
+        """The noise generator: callers that add the noise themselves (the instrument's compiled kernel)
+        draw from it sample-major, s1 then s2, ``rms_m`` times each draw, as :meth:`process` does."""
+        return self._rng
+
     def process(self, y) -> np.ndarray:
         """[s1, s2] (2, n) [m] plus noise; returns a new array."""
         y = np.asarray(y, dtype=float)

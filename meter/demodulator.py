@@ -136,6 +136,24 @@ class PhaseDemodulator:
         # Mixing with 2 sin(theta), 2 cos(theta) and the low-pass in one pass (sosfilt's arithmetic).
         mix_lowpass(np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(sin_theta, dtype=float),
                     np.ascontiguousarray(cos_theta, dtype=float), self._sos, self._zi, filtered)
+        return self.process_filtered(filtered)
+
+    @property
+    def lowpass_sos(self) -> np.ndarray:
+        """The low-pass sections (n_sections, 6)."""
+        return self._sos
+
+    @property
+    def lowpass_state(self) -> np.ndarray:
+        """The low-pass states of the four mixer channels (n_sections, 4, 2), ``sosfilt``'s layout; callers
+        that mix and filter themselves (the instrument's compiled kernel) advance it in place and hand the
+        result to :meth:`process_filtered`."""
+        return self._zi
+
+    def process_filtered(self, filtered: np.ndarray) -> DemodulatorBlock:
+        """The outputs (Eq. 23-24, 20) of one block from its low-passed mixer channels (4, n) [m]:
+        LPF(2 s1 sin), LPF(2 s1 cos), LPF(2 s2 sin), LPF(2 s2 cos)."""
+        n = filtered.shape[1]
         d = self.params.output_decimation
         first = (-self._sample) % d
         index = self._sample + np.arange(first, n, d, dtype=np.int64)

@@ -410,7 +410,7 @@ class Drive:
         self.measured_plant: DrivePlant | None = None
         self._phase0 = 0.0  # reference phase at the start of the current period [rad]
         self._sample = 0
-        self._acc = [0.0] * 5  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
+        self._acc = np.zeros(5)  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
         self.plant = plant
         if self.startup_samples:
             self.sweep_range_hz = sweep_range_hz(params, plant)
@@ -492,15 +492,29 @@ class Drive:
     # ------------------------------------------------------------------ signal path
     def next_segment(self, max_length: int) -> DriveSegment:
         """The next ``min(max_length, samples left in the period)`` samples of reference and moment."""
-        offset = self.period_offset
+        offset, length, amp, phase0, step = self.next_segment_parameters(max_length)
+        phase = phase0 + step * self._arange[offset : offset + length]
+        c = np.cos(phase)
+        return DriveSegment(offset, amp, phase0, step, phase, np.sin(phase), c, amp * c)
+
+    def next_segment_parameters(self, max_length: int) -> tuple[int, int, float, float, float]:
+        """What :meth:`next_segment` returns, without its arrays: (offset, length, amplitude, phase0, step).
+
+        For callers that form the reference themselves (the instrument's compiled kernel): the moment is
+        ``amplitude cos(phase0 + step j)``, j = offset .. offset + length - 1; they add the phase
+        detector's sums to :attr:`fit_sums` and then call :meth:`advance`.
+        """
+        offset = self._sample % self._period
         length = min(int(max_length), self._period - offset)
         if length <= 0:
             raise ValueError(f"max_length must be positive, got {max_length}")
-        step = self.step_rad
-        phase = self._phase0 + step * self._arange[offset : offset + length]
-        c = np.cos(phase)
-        amp = self.moment_amplitude
-        return DriveSegment(offset, amp, self._phase0, step, phase, np.sin(phase), c, amp * c)
+        return offset, length, self.plant.polarity * self._gain, self._phase0, self._omega / self.fs_hz
+
+    @property
+    def fit_sums(self) -> np.ndarray:
+        """The phase detector's running sums over the current period, (5,) [y sin, y cos, sin^2, sin cos,
+        cos^2] of y_act [m] and the reference: callers of :meth:`next_segment_parameters` add to it in place."""
+        return self._acc
 
     def observe(self, segment: DriveSegment, y_act) -> None:
         """Feed the measured y_act [m] over ``segment``'s samples; updates the loops at a period end."""
@@ -509,25 +523,31 @@ class Drive:
         y = np.asarray(y_act, dtype=float)
         if y.shape != segment.phase.shape:
             raise ValueError(f"y_act must have shape ({segment.length},), got {y.shape}")
-        if self.starting:
-            sl = slice(self._sample, self._sample + segment.length)
-            self._record_m[sl] = segment.moment
-            self._record_y[sl] = y
         sn, cs = segment.sin, segment.cos
         acc = self._acc
-        acc[0] += float(np.dot(sn, y))
-        acc[1] += float(np.dot(cs, y))
-        acc[2] += float(np.dot(sn, sn))
-        acc[3] += float(np.dot(sn, cs))
-        acc[4] += float(np.dot(cs, cs))
-        self._sample += segment.length
-        if self.period_offset == 0:
+        acc[0] += np.dot(sn, y)
+        acc[1] += np.dot(cs, y)
+        acc[2] += np.dot(sn, sn)
+        acc[3] += np.dot(sn, cs)
+        acc[4] += np.dot(cs, cs)
+        self.advance(segment.length, segment.moment, y)
+
+    def advance(self, length: int, moment=None, y_act=None) -> None:
+        """Move on by ``length`` samples whose sums are in :attr:`fit_sums`; updates the loops at a period
+        end. While :attr:`starting`, ``moment`` [N m] and ``y_act`` [m] over those samples are recorded
+        (the start-up's record); they are not needed otherwise."""
+        if self._sample < self.startup_samples:
+            sl = slice(self._sample, self._sample + length)
+            self._record_m[sl] = moment
+            self._record_y[sl] = y_act
+        self._sample += length
+        if self._sample % self._period == 0:
             self._end_period()
 
     def _end_period(self) -> None:
         p = self.params
-        ys, yc, ss, sc, cc = self._acc
-        self._acc = [0.0] * 5
+        ys, yc, ss, sc, cc = (float(v) for v in self._acc)
+        self._acc[:] = 0.0
         det = ss * cc - sc * sc
         b = (cc * ys - sc * yc) / det  # least-squares fit y ~ b sin(theta) + a cos(theta)
         a = (ss * yc - sc * ys) / det

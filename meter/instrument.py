@@ -1,18 +1,20 @@
 """The virtual Coriolis meter: tube, sensors, drive loop and phase demodulator as one block processor.
 
-Input: the casing accelerations a0 (Eq. 3) sample by sample. Inside, per block:
+Input: the casing accelerations a0 (Eq. 3) sample by sample. The block is split at the control-period
+boundaries of the absolute sample index; per segment, one pass of the compiled kernel
+:func:`dsp_kernels.instrument.meter_segment` runs, sample by sample:
 
-1. the tube's response to a0 (Eq. 8 with u = [0; a0]) for the whole block (:class:`ModalSimulator`);
-2. the sensors' noise (:class:`~meter.as_built.SensorNoise`);
-3. per control-period segment (the block is split at the control-period boundaries of the absolute
-   sample index): the drive moment s G cos(theta) with G and the frequency fixed at the period start
-   (open loop within a period, hence causal), the tube's response to it (the closed form
-   :meth:`ModalSimulator.process_sinusoid` of the same exact-ZOH recursion), and the drive loops fed
-   with the measured y_act = (s1 - s2)/2;
-4. the phase demodulator on the measured s1, s2 with the drive's reference phase.
+1. the drive moment s G cos(theta) with G and the frequency fixed at the period start (open loop within
+   a period, hence causal);
+2. the tube (Eq. 8 with u = [M_act; a0], the exact-ZOH modal recursion of :class:`ModalSimulator`) and
+   its sensor outputs;
+3. the sensors' noise (:class:`~meter.as_built.SensorNoise`'s generator, its stream);
+4. the drive's phase-detector sums on the measured y_act = (s1 - s2)/2 (:class:`~meter.drive.Drive`,
+   whose loops update at the period's end);
+5. the demodulator's mixing and low-pass (:class:`~meter.demodulator.PhaseDemodulator`), whose phases
+   follow for the whole block.
 
-The tube is linear, so its response to u = [M_act; a0] is the sum of the two responses (two simulators
-with their own states). The result does not depend on how a0 arrives in blocks (to rounding).
+The result does not depend on how a0 arrives in blocks (every state is carried sample by sample).
 """
 
 from __future__ import annotations
@@ -22,12 +24,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dsp_kernels.instrument import meter_segment
 from meter.as_built import SensorNoise, SensorNoiseParams
 from meter.demodulator import DemodulatorParams, PhaseDemodulator
 from meter.drive import Drive, DriveParams, actuation_resonance
 from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
 from meter.simulation import ModalSimulator
+
+#: Samples per chunk of the casing's modal inputs (bounds that work array, 2m x 8 B per sample,
+#: whatever the caller's block size).
+CHUNK_SAMPLES = 2**15
 
 
 @dataclass(frozen=True)
@@ -135,8 +142,7 @@ class MeterInstrument:
     ):
         self.model = model_as_built
         self.fs_hz = float(fs_hz)
-        self._sim_casing = ModalSimulator(model_as_built, fs_hz, flow_kg_s)
-        self._sim_drive = ModalSimulator(model_as_built, fs_hz, flow_kg_s)
+        self._sim = ModalSimulator(model_as_built, fs_hz, flow_kg_s)
         design = model_as_built if design_model is None else design_model
         self._drive = Drive(drive, fs_hz, actuation_resonance(design, flow_kg_s, fs_hz), initial_frequency_hz)
         self._noise = SensorNoise(sensors, fs_hz, noise_seed)
@@ -144,7 +150,7 @@ class MeterInstrument:
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
         if drive.startup == "steady_state":
-            self._sim_drive.set_sinusoid_steady_state(
+            self._sim.set_sinusoid_steady_state(
                 self._drive.moment_amplitude, self._drive.period_phase, self._drive.step_rad
             )
 
@@ -165,7 +171,7 @@ class MeterInstrument:
     @property
     def flow_kg_s(self) -> float:
         """The true mass flow through the tube [kg/s]."""
-        return self._sim_drive.flow_kg_s
+        return self._sim.flow_kg_s
 
     @property
     def sample_index(self) -> int:
@@ -174,8 +180,7 @@ class MeterInstrument:
 
     def set_flow(self, flow_kg_s: float) -> None:
         """Change the true mass flow [kg/s] from the next sample on."""
-        self._sim_casing.set_flow(flow_kg_s)
-        self._sim_drive.set_flow(flow_kg_s)
+        self._sim.set_flow(flow_kg_s)
 
     @property
     def status(self) -> InstrumentStatus:
@@ -206,35 +211,33 @@ class MeterInstrument:
             raise ValueError("a0 contains NaN or inf")
         n = a0.shape[1]
         start = self._sample
-        u = np.zeros((7, n))
-        u[1:] = a0
-        s = self._noise._process(self._sim_casing._process(u))
+        s = np.empty((2, n))
         theta = np.empty(n)
-        sin_theta = np.empty(n)
-        cos_theta = np.empty(n)
         moment = np.empty(n)
         freq = np.empty(n)
+        filtered = np.empty((4, n))
+        drive, noise, demod = self._drive, self._noise, self._demod
+        modes, casing, q = self._sim.kernel_arrays()
+        fit = drive.fit_sums
         pos = 0
         while pos < n:
-            seg = self._drive.next_segment(n - pos)
-            sl = slice(pos, pos + seg.length)
-            s[:, sl] += self._sim_drive.process_sinusoid(
-                seg.amplitude,
-                seg.phase0,
-                seg.step,
-                seg.offset,
-                seg.offset + seg.length,
-                cos_sin=(seg.cos, seg.sin),
-            )
-            theta[sl] = seg.phase
-            sin_theta[sl] = seg.sin
-            cos_theta[sl] = seg.cos
-            moment[sl] = seg.moment
-            freq[sl] = self._drive.frequency_hz
-            self._drive.observe(seg, 0.5 * (s[0, sl] - s[1, sl]))
-            pos += seg.length
+            # The casing part of the modal inputs for a chunk (a matrix product: BLAS), then its segments.
+            w_start, w_stop = pos, min(pos + CHUNK_SAMPLES, n)
+            # (a contiguous copy first: numpy hands a strided view's product to a slow non-BLAS loop)
+            w = np.matmul(np.ascontiguousarray(a0[:, w_start:w_stop]).T, casing)
+            while pos < w_stop:
+                offset, length, amplitude, phase0, step = drive.next_segment_parameters(w_stop - pos)
+                meter_segment(w, w_start, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
+                              noise.generator, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
+                              freq, theta, filtered)
+                if drive.starting:
+                    sl = slice(pos, pos + length)
+                    drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
+                else:
+                    drive.advance(length)
+                pos += length
         self._sample += n
-        dem = self._demod._process_sensors(s, sin_theta, cos_theta)
+        dem = demod.process_filtered(filtered)
         return InstrumentBlock(
             start_sample=start,
             s1=s[0],

@@ -117,6 +117,12 @@ class ModalSimulator:
         self._Cw_re = np.ascontiguousarray(self._Cw.real)
         self._Cw_im = np.ascontiguousarray(self._Cw.imag)
         self._Cw_stacked = np.hstack([self._Cw.real, -self._Cw.imag])  # (2, 2m): y = Re(Cw q)
+        # Input-by-mode gains and output rows, the layout of the instrument's fused kernel
+        # (:func:`dsp_kernels.instrument.meter_segment`).
+        self._kernel_modes = np.ascontiguousarray(np.vstack([
+            p.real, p.imag, self._Cw.real[0], self._Cw.imag[0], self._Cw.real[-1], self._Cw.imag[-1],
+            self._Bg[:, 0].real, self._Bg[:, 0].imag]))
+        self._kernel_casing = np.ascontiguousarray(np.hstack([self._Bg[:, 1:].real.T, self._Bg[:, 1:].imag.T]))
         self._b_drive = 0.5 * self._Bg[:, 0]  # half the ZOH modal gain of M_act (cos = (e^+ + e^-)/2)
         self._powers_re = np.ones((lam.size, 1))  # Re, Im of p**j, j = 0.., grown on demand
         self._powers_im = np.zeros((lam.size, 1))
@@ -158,6 +164,23 @@ class ModalSimulator:
         x = self.state
         self._build(flow)
         self.state = x
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The recursion's arrays as :func:`dsp_kernels.instrument.meter_segment` takes them (two outputs).
+
+        Returns
+        -------
+        modes : (8, m) float
+            Re and Im of the discrete poles exp(lambda_i dt), of the two weighted output rows and of the
+            ZOH gain of the first input (M_act), by mode.
+        casing : (6, 2m) float
+            The ZOH gains of the other six inputs (a0): ``a0.T @ casing`` gives the kernel's ``w``.
+        q : (m,) complex
+            The modal state itself (not a copy): the kernel advances it in place.
+        """
+        if self.n_outputs != 2:
+            raise ValueError(f"the kernel takes two outputs, this simulator has {self.n_outputs}")
+        return self._kernel_modes, self._kernel_casing, self._q
 
     # ------------------------------------------------------------------ simulation
     def process(self, u) -> np.ndarray:

@@ -1,0 +1,178 @@
+"""Compiled kernel of the virtual meter's signal path, one pass per control-period segment.
+
+Per sample k of a segment, in one loop (no temporaries, the state in registers):
+
+1. the drive reference theta_k = phase0 + step j (j the index within the control period) with its sine
+   and cosine, and the drive moment M_k = G cos(theta_k);
+2. the tube's sensor outputs y = Re(C_w q_k) from the modal states before the sample, then the exact-ZOH
+   modal recursion q_{k+1} = p q_k + B_g u_k on u = [M_k; a0_k] (Eq. 8, as
+   :func:`dsp_kernels.modal.modal_recursion` runs it, :mod:`meter.simulation`);
+3. the sensors' white noise, drawn from the instrument's :class:`numpy.random.Generator` sample after
+   sample (s1 then s2), the order of ``standard_normal((n, 2))``: the same stream as
+   :class:`meter.as_built.SensorNoise`;
+4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta);
+5. the demodulator's mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the
+   arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`.
+
+sin and cos of theta come from a rotation by the step, re-anchored on exact ``sin``/``cos`` every
+:data:`ANCHOR_SAMPLES` samples of the control period (at fixed period positions, so the values do not
+depend on how the signal arrives in blocks): the rotation's rounding grows to ~1e-14 between anchors,
+while the trigonometric functions per sample would cost more than the rest of the loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from dsp_kernels.compiled import call
+
+#: The reference's sine and cosine are computed exactly at period positions that are multiples of this,
+#: and by rotation in between.
+ANCHOR_SAMPLES = 64
+
+#: Rows of the kernel's per-mode coefficient array ``modes`` (m columns).
+P_RE, P_IM, C0_RE, C0_IM, C1_RE, C1_IM, BM_RE, BM_IM = range(8)
+
+
+@numba.njit(cache=True, nogil=True)
+def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, rng,
+                   noise_rms, sos, zi, fit, s, moment, frequency, theta_out, filtered):  # pragma: no cover
+    m = q.size
+    n_sections = sos.shape[0]
+    # One local array for the modal states and the output terms (rows Re q, Im q, s1 terms, s2 terms):
+    # one base pointer lets the compiler see the rows do not overlap and use vector instructions.
+    st = np.empty((4, m))
+    for i in range(m):
+        st[0, i] = q[i].real
+        st[1, i] = q[i].imag
+    z = np.empty((2, n_sections, 4))  # filter states, channel innermost
+    for sec in range(n_sections):
+        for c in range(4):
+            z[0, sec, c] = zi[sec, c, 0]
+            z[1, sec, c] = zi[sec, c, 1]
+    x = np.empty(4)
+    rot_c = math.cos(step)
+    rot_s = math.sin(step)
+    # The reference at the segment's first sample, from the anchor at or before it.
+    j = offset - offset % ANCHOR_SAMPLES
+    cr = math.cos(phase0 + step * float(j))
+    sr = math.sin(phase0 + step * float(j))
+    while j < offset:
+        cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
+        j += 1
+    acc_ys, acc_yc, acc_ss, acc_sc, acc_cc = fit[0], fit[1], fit[2], fit[3], fit[4]
+    for k in range(length):
+        j = offset + k
+        th = phase0 + step * float(j)
+        if j % ANCHOR_SAMPLES == 0:
+            cr = math.cos(th)
+            sr = math.sin(th)
+        t = start + k
+        tw = t - w_start
+        theta_out[t] = th
+        mk = amplitude * cr
+        moment[t] = mk
+        frequency[t] = frequency_hz
+        for i in range(m):
+            a = st[0, i]
+            b = st[1, i]
+            # Sensor terms from the state before the sample (D = 0), then q <- p q + B_g [M; a0].
+            st[2, i] = modes[C0_RE, i] * a - modes[C0_IM, i] * b
+            st[3, i] = modes[C1_RE, i] * a - modes[C1_IM, i] * b
+            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + (w[tw, i] + modes[BM_RE, i] * mk)
+            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + (w[tw, m + i] + modes[BM_IM, i] * mk)
+        y0 = 0.0
+        y1 = 0.0
+        for i in range(m):
+            y0 += st[2, i]
+            y1 += st[3, i]
+        if noise_rms != 0.0:
+            y0 = y0 + noise_rms * rng.standard_normal()
+            y1 = y1 + noise_rms * rng.standard_normal()
+        s[0, t] = y0
+        s[1, t] = y1
+        ya = 0.5 * (y0 - y1)
+        acc_ys += sr * ya
+        acc_yc += cr * ya
+        acc_ss += sr * sr
+        acc_sc += sr * cr
+        acc_cc += cr * cr
+        two_s = 2.0 * sr
+        two_c = 2.0 * cr
+        x[0] = y0 * two_s
+        x[1] = y0 * two_c
+        x[2] = y1 * two_s
+        x[3] = y1 * two_c
+        # sosfilt's section recursion, term by term in its order, the four channels side by side.
+        for sec in range(n_sections):
+            g0, g1, g2, g4, g5 = sos[sec, 0], sos[sec, 1], sos[sec, 2], sos[sec, 4], sos[sec, 5]
+            for c in range(4):
+                xc = x[c]
+                yc = g0 * xc + z[0, sec, c]
+                z[0, sec, c] = g1 * xc - g4 * yc + z[1, sec, c]
+                z[1, sec, c] = g2 * xc - g5 * yc
+                x[c] = yc
+        for c in range(4):
+            filtered[c, t] = x[c]
+        cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
+    fit[0], fit[1], fit[2], fit[3], fit[4] = acc_ys, acc_yc, acc_ss, acc_sc, acc_cc
+    for i in range(m):
+        q[i] = complex(st[0, i], st[1, i])
+    for sec in range(n_sections):
+        for c in range(4):
+            zi[sec, c, 0] = z[0, sec, c]
+            zi[sec, c, 1] = z[1, sec, c]
+
+
+def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: int, amplitude: float,
+                  phase0: float, step: float, frequency_hz: float, modes: np.ndarray, q: np.ndarray,
+                  rng: np.random.Generator, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
+                  s: np.ndarray, moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray,
+                  filtered: np.ndarray) -> None:
+    """The meter's tube, sensors, drive reference and demodulator mixing + low-pass over one segment, in place.
+
+    The segment is samples ``start .. start + length - 1`` of the block arrays, positions
+    ``offset .. offset + length - 1`` of one control period (within which the drive's amplitude, phase and
+    step are fixed).
+
+    Parameters
+    ----------
+    w : (n_w, 2m) float64, C-contiguous
+        The casing part of the modal inputs, B_g[:, 1:] a0 (ZOH gain included), sample by sample: Re in
+        columns 0..m-1, Im in m..2m-1; row ``t - w_start`` belongs to block sample t.
+    w_start : int
+        Block sample of ``w``'s first row.
+    start, length, offset : int
+        First block sample, number of samples, position of the first one within its control period.
+    amplitude, phase0, step : float
+        Signed moment amplitude s G [N m], reference phase at the period start [rad], phase step per
+        sample 2 pi f / fs [rad]: M_act = amplitude cos(phase0 + step j).
+    frequency_hz : float
+        Drive frequency of the period [Hz] (written to ``frequency``).
+    modes : (8, m) float64
+        Per mode: Re and Im of the discrete pole p_i = exp(lambda_i dt), of the weighted output rows of
+        s1 and of s2 (y = Re(c q)), and of the ZOH input gain of M_act (rows :data:`P_RE` .. :data:`BM_IM`).
+    q : (m,) complex128
+        Modal states before the segment (in/out).
+    rng : numpy.random.Generator
+        The sensors' noise generator (advanced by 2 draws per sample unless ``noise_rms`` is 0).
+    noise_rms : float
+        Sensor noise RMS [m].
+    sos : (n_sections, 6) float64
+        Demodulator low-pass sections (a0 = 1).
+    zi : (n_sections, 4, 2) float64
+        Their states for the four mixer channels (in/out), ``sosfilt``'s layout.
+    fit : (5,) float64
+        Phase-detector sums of y_act sin, y_act cos, sin^2, sin cos, cos^2 (added to).
+    s : (2, n) float64
+        Output: measured s1, s2 [m].
+    moment, frequency, theta : (n,) float64
+        Output: drive moment [N m], drive frequency [Hz], reference phase [rad].
+    filtered : (4, n) float64
+        Output: low-passed s1 2 sin, s1 2 cos, s2 2 sin, s2 2 cos [m].
+    """
+    call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
+         modes, q, rng, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered)
