@@ -12,7 +12,8 @@ Per sample k of a segment, in one loop (no temporaries, the state in registers):
    :class:`meter.as_built.SensorNoise`;
 4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta);
 5. the demodulator's mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the
-   arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`.
+   arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`, and the phasor whose argument is the
+   phase difference (one ``arctan2`` per output sample afterwards instead of two and a wrap).
 
 sin and cos of theta come from a rotation by the step, re-anchored on exact ``sin``/``cos`` every
 :data:`ANCHOR_SAMPLES` samples of the control period (at fixed period positions, so the values do not
@@ -39,7 +40,7 @@ P_RE, P_IM, C0_RE, C0_IM, C1_RE, C1_IM, BM_RE, BM_IM = range(8)
 
 @numba.njit(cache=True, nogil=True)
 def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, rng,
-                   noise_rms, sos, zi, fit, s, moment, frequency, theta_out, filtered):  # pragma: no cover
+                   noise_rms, sos, zi, fit, s, moment, frequency, theta_out, filtered, phasor):  # pragma: no cover
     m = q.size
     n_sections = sos.shape[0]
     # One local array for the modal states and the output terms (rows Re q, Im q, s1 terms, s2 terms):
@@ -117,6 +118,9 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
                 x[c] = yc
         for c in range(4):
             filtered[c, t] = x[c]
+        # -z1 conj(z2), z_i = LPF(2 s_i sin) + i LPF(2 s_i cos): its argument is Delta phi (Eq. 23-24, 14).
+        phasor[0, t] = -(x[0] * x[2] + x[1] * x[3])
+        phasor[1, t] = x[0] * x[3] - x[1] * x[2]
         cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
     fit[0], fit[1], fit[2], fit[3], fit[4] = acc_ys, acc_yc, acc_ss, acc_sc, acc_cc
     for i in range(m):
@@ -131,7 +135,7 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
                   phase0: float, step: float, frequency_hz: float, modes: np.ndarray, q: np.ndarray,
                   rng: np.random.Generator, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
                   s: np.ndarray, moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray,
-                  filtered: np.ndarray) -> None:
+                  filtered: np.ndarray, phasor: np.ndarray) -> None:
     """The meter's tube, sensors, drive reference and demodulator mixing + low-pass over one segment, in place.
 
     The segment is samples ``start .. start + length - 1`` of the block arrays, positions
@@ -172,7 +176,10 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
     moment, frequency, theta : (n,) float64
         Output: drive moment [N m], drive frequency [Hz], reference phase [rad].
     filtered : (4, n) float64
-        Output: low-passed s1 2 sin, s1 2 cos, s2 2 sin, s2 2 cos [m].
+        Output: low-passed s1 2 sin, s1 2 cos, s2 2 sin, s2 2 cos [m] (f0 .. f3).
+    phasor : (2, n) float64
+        Output: Re and Im of -z1 conj(z2) with z1 = f0 + i f1, z2 = f2 + i f3 [m^2], whose argument is
+        Delta phi = phi1 - phi2 + pi (Eq. 23-24, 14).
     """
     call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
-         modes, q, rng, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered)
+         modes, q, rng, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered, phasor)

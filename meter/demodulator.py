@@ -25,6 +25,21 @@ from meter.lowpass import LowPassParams, design_sos
 from paramdoc import documented, param
 
 
+def wrapped_difference(phi1: np.ndarray, phi2: np.ndarray) -> np.ndarray:
+    """Delta phi = mod(phi1 - phi2, 2 pi) - pi [rad] for phases in [-pi, pi] (Eq. 14, 24), element by element.
+
+    Equal to ``np.mod(phi1 - phi2, 2 * np.pi) - np.pi`` to the bit (numpy's mod is fmod, then + 2 pi where the
+    remainder is negative, and fmod leaves |d| < 2 pi as it is), at a fraction of its cost.
+    """
+    d = phi1 - phi2
+    full_turn = d == 2 * np.pi if d.size and d.max() >= 2 * np.pi else None  # phi1 = pi, phi2 = -pi: fmod gives 0
+    d += (d < 0.0) * (2 * np.pi)
+    if full_turn is not None:
+        d[full_turn] = 0.0
+    d -= np.pi
+    return d
+
+
 @documented
 @dataclass(frozen=True)
 class DemodulatorParams:
@@ -150,6 +165,22 @@ class PhaseDemodulator:
         result to :meth:`process_filtered`."""
         return self._zi
 
+    def process_phasor(self, phasor: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Outputs of one block of ``n`` samples from the phasor -z1 conj(z2) (2, n) (z1 = LPF(2 s1 sin) +
+        i LPF(2 s1 cos), z2 likewise): Delta phi = its argument, in [-pi, pi) (Eq. 14, 23-24).
+
+        Returns (index, delta_phi, flow) as :class:`DemodulatorBlock` has them; phi1 and phi2 are not
+        formed (the instrument's compiled kernel gives the phasor).
+        """
+        d = self.params.output_decimation
+        first = (-self._sample) % d
+        index = self._sample + np.arange(first, n, d, dtype=np.int64)
+        self._sample += n
+        delta_phi = np.arctan2(phasor[1, first::d], phasor[0, first::d])
+        if delta_phi.size and delta_phi.max() >= np.pi:
+            delta_phi[delta_phi >= np.pi] = -np.pi  # [-pi, pi), as mod(phi1 - phi2, 2 pi) - pi
+        return index, delta_phi, delta_phi / self.sensitivity_rad_s_per_kg
+
     def process_filtered(self, filtered: np.ndarray) -> DemodulatorBlock:
         """The outputs (Eq. 23-24, 20) of one block from its low-passed mixer channels (4, n) [m]:
         LPF(2 s1 sin), LPF(2 s1 cos), LPF(2 s2 sin), LPF(2 s2 cos)."""
@@ -161,5 +192,5 @@ class PhaseDemodulator:
         self._sample += n
         phi1 = np.arctan2(sel[1], sel[0])
         phi2 = np.arctan2(sel[3], sel[2])
-        delta_phi = np.mod(phi1 - phi2, 2 * np.pi) - np.pi
+        delta_phi = wrapped_difference(phi1, phi2)
         return DemodulatorBlock(index, phi1, phi2, delta_phi, delta_phi / self.sensitivity_rad_s_per_kg)

@@ -216,6 +216,7 @@ class MeterInstrument:
         moment = np.empty(n)
         freq = np.empty(n)
         filtered = np.empty((4, n))
+        phasor = np.empty((2, n))
         drive, noise, demod = self._drive, self._noise, self._demod
         modes, casing, q = self._sim.kernel_arrays()
         fit = drive.fit_sums
@@ -229,7 +230,7 @@ class MeterInstrument:
                 offset, length, amplitude, phase0, step = drive.next_segment_parameters(w_stop - pos)
                 meter_segment(w, w_start, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
                               noise.generator, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
-                              freq, theta, filtered)
+                              freq, theta, filtered, phasor)
                 if drive.starting:
                     sl = slice(pos, pos + length)
                     drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
@@ -237,7 +238,7 @@ class MeterInstrument:
                     drive.advance(length)
                 pos += length
         self._sample += n
-        dem = demod.process_filtered(filtered)
+        index, delta_phi, flow = demod.process_phasor(phasor, n)
         return InstrumentBlock(
             start_sample=start,
             s1=s[0],
@@ -245,8 +246,8 @@ class MeterInstrument:
             drive_moment=moment,
             drive_frequency_hz=freq,
             reference_phase=theta,
-            output_index=dem.index,
-            delta_phi=dem.delta_phi,
-            flow=dem.flow,
-            settled=dem.index >= self.valid_from_sample,
+            output_index=index,
+            delta_phi=delta_phi,
+            flow=flow,
+            settled=index >= self.valid_from_sample,
         )

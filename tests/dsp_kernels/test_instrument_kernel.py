@@ -29,6 +29,7 @@ def _run(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, cuts, period):
     q, zi, fit = q0.copy(), zi0.copy(), np.zeros(5)
     rng = np.random.default_rng(seed)
     s, moment, freq, theta, filtered = np.empty((2, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((4, n))
+    phasor = np.empty((2, n))
     w = np.ascontiguousarray(a0.T @ casing)
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         # the segments never cross a period boundary
@@ -37,9 +38,9 @@ def _run(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, cuts, period):
             length = min(b - pos, period - pos % period)
             instrument.meter_segment(w, 0, pos, length, pos % period, drive["amplitude"], drive["phase0"],
                                      drive["step"], 88.0, modes, q, rng, noise_rms, sos, zi, fit, s, moment,
-                                     freq, theta, filtered)
+                                     freq, theta, filtered, phasor)
             pos += length
-    return dict(s=s, moment=moment, theta=theta, filtered=filtered, q=q, zi=zi, fit=fit, freq=freq)
+    return dict(s=s, moment=moment, theta=theta, filtered=filtered, phasor=phasor, q=q, zi=zi, fit=fit, freq=freq)
 
 
 def _reference(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, period):
@@ -69,7 +70,10 @@ def _reference(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, period):
     fit = np.array([np.dot(sn, ya), np.dot(cs, ya), np.dot(sn, sn), np.dot(sn, cs), np.dot(cs, cs)])
     mixed = np.vstack([s[0] * 2 * sn, s[0] * 2 * cs, s[1] * 2 * sn, s[1] * 2 * cs])
     filtered, zf = signal.sosfilt(sos, mixed, axis=-1, zi=zi0)
-    return dict(s=s, moment=moment, theta=theta, filtered=filtered, q=q_end, zi=zf, fit=fit)
+    # Delta phi = mod(phi1 - phi2, 2 pi) - pi (Eq. 24) is the argument of -z1 conj(z2)
+    z1, z2 = filtered[0] + 1j * filtered[1], filtered[2] + 1j * filtered[3]
+    delta_phi = np.mod(np.angle(z1) - np.angle(z2), 2 * np.pi) - np.pi
+    return dict(s=s, moment=moment, theta=theta, filtered=filtered, q=q_end, zi=zf, fit=fit, delta_phi=delta_phi)
 
 
 def _rel(a, b):
@@ -90,6 +94,11 @@ def test_meter_segment_matches_numpy_and_scipy(m, noise_rms, seed):
     # The low-pass (5 Hz at 24 kHz: poles within 1e-3 of 1) magnifies its inputs' rounding: ~1e-12 seen.
     for key in ("filtered", "zi"):
         assert _rel(got[key], ref[key]) < 1e-10, key
+    # The phasor: |z1| |z2| and the argument Delta phi.
+    phasor = got["phasor"][0] + 1j * got["phasor"][1]
+    f = ref["filtered"]
+    np.testing.assert_allclose(np.abs(phasor), np.abs(f[0] + 1j * f[1]) * np.abs(f[2] + 1j * f[3]), rtol=1e-9)
+    assert np.max(np.abs(np.angle(phasor) - ref["delta_phi"])) < 1e-9 * np.max(np.abs(ref["delta_phi"]))
     np.testing.assert_array_equal(got["theta"], ref["theta"])  # the same formula, element by element
     assert _rel(got["fit"], ref["fit"]) < 1e-11
     assert np.all(got["freq"] == 88.0)

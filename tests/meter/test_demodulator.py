@@ -7,7 +7,7 @@ import pytest
 from scipy import signal
 
 from bench.config import ConfigError, build, load_config
-from meter.demodulator import DemodulatorParams, PhaseDemodulator
+from meter.demodulator import DemodulatorParams, PhaseDemodulator, wrapped_difference
 from meter.lowpass import LowPassParams, design_sos, response
 
 FS_HZ = 24000.0
@@ -110,3 +110,35 @@ def test_bad_input_raises(lowpass, params):
         PhaseDemodulator(lowpass, params, FS_HZ, 0.0)
     with pytest.raises(ConfigError, match="output_decimation"):
         build(DemodulatorParams, {"output_decimation": 0}, "meter.demodulator")
+
+
+def test_wrapped_difference_equals_numpy_mod_to_the_bit():
+    rng = np.random.default_rng(17)
+    phi1, phi2 = rng.uniform(-np.pi, np.pi, (2, 100_000))
+    # the edges: a full turn (pi - (-pi)), equal phases, signed zeros, tiny negative differences
+    phi1[:6], phi2[:6] = [np.pi, np.pi, 0.0, 0.0, -1e-17, -1e-300], [-np.pi, np.pi, -0.0, 1e-300, 0.0, 0.0]
+    ref = np.mod(phi1 - phi2, 2 * np.pi) - np.pi
+    got = wrapped_difference(phi1, phi2)
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(ref))
+
+
+@pytest.mark.parametrize("decimation", [1, 7])
+def test_phasor_outputs_equal_the_two_phase_outputs(lowpass, decimation):
+    """process_phasor (the instrument's path: one arctan2 of -z1 conj z2) against process_filtered (two)."""
+    rng = np.random.default_rng(23)
+    n = 5000
+    filtered = 1e-6 * rng.standard_normal((4, n))
+    filtered[:, :3] = [[-1.0, 1.0, 2.0], [0.0, 0.0, 0.0], [1.0, 1.0, -3.0], [0.0, 0.0, 0.0]]  # Delta phi -pi, -pi, 0
+    z1, z2 = filtered[0] + 1j * filtered[1], filtered[2] + 1j * filtered[3]
+    phasor = np.vstack([(-z1 * np.conj(z2)).real, (-z1 * np.conj(z2)).imag])
+    p = DemodulatorParams(output_decimation=decimation)
+    two = PhaseDemodulator(lowpass, p, FS_HZ, S_RAD_S_PER_KG)
+    one = PhaseDemodulator(lowpass, p, FS_HZ, S_RAD_S_PER_KG)
+    for a, b in ((0, 1234), (1234, n)):
+        ref = two.process_filtered(filtered[:, a:b])
+        index, delta_phi, flow = one.process_phasor(np.ascontiguousarray(phasor[:, a:b]), b - a)
+        np.testing.assert_array_equal(index, ref.index)
+        np.testing.assert_allclose(delta_phi, ref.delta_phi, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(flow, ref.flow, rtol=1e-12, atol=1e-18)
+        assert np.all((delta_phi >= -np.pi) & (delta_phi < np.pi))
