@@ -63,13 +63,16 @@ def lsim_ratio(setup, seconds: float = 10.0) -> tuple[float, float]:
 
 
 def first_run_cost() -> tuple[float, float]:
-    """First calls of the three compiled kernels in a fresh process: with an empty numba cache
+    """First calls of the compiled kernels in a fresh process: with an empty numba cache
     (compiling), and again with that cache filled (loading) [s]."""
     code = ("import time; import numpy as np; from dsp_kernels import modal as k, demodulation as d; t0 = time.perf_counter(); "
             "k.modal_recursion(np.full(2, 0.5 + 0j), np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
             "z = np.zeros; k.real_modal_sections(z(1), z(1), z(1), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 2, 2)), "
             "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
             "d.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
+            "from dsp_kernels import instrument as m; m.meter_segment(z((8, 4)), 0, 0, 8, 0, 1.0, 0.0, 0.1, 1.0, "
+            "z((8, 2)), z(2, complex), np.random.default_rng(0), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
+            "z(8), z(8), z(8), z((4, 8)), z((2, 8))); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
