@@ -4,7 +4,8 @@
 ``--seconds`` of random casing accelerations at the campaign's sample rate, in blocks of the campaign's
 block size; prints its time per simulated second, its real-time factor, and its floor measured in the
 same process just before and after (``benchmarks/floors.py``: the summed-input lfilter, mixing and low-pass, plus the sensors'
-2 noise channels) with the ratio (goal <= 1.3x).
+2 noise channels) with the ratio (goal <= 1.3x), and the first call of the compiled kernels in this process
+(cache load, or compiling after an install).
 
 Run: ``python benchmarks/meter_replay.py [--seconds 60]``.
 """
@@ -20,6 +21,7 @@ import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy 
 import numpy as np
 
 from bench.config import load_config
+from dsp_kernels import compiled
 from bench.runs.setup import lab_setup
 from meter.instrument import MeterInstrument
 
@@ -49,6 +51,8 @@ def main() -> None:
           f"{1e3 * per_s:.2f} ms per simulated second, {1 / per_s:.0f}x real time")
     print(f"  floor {1e3 * floor:.2f} ms (lfilter + mixing + low-pass): {per_s / floor:.2f}x; "
           f"with its sensors' noise draws {1e3 * noisy:.2f} ms: {per_s / noisy:.2f}x (goal <= 1.3x)")
+    print("  compiled kernels' first call in this process (not timed above): " + ", ".join(
+        f"{k} {v:.3f} s" for k, v in compiled.first_call_s.items()))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from dsp_kernels.noise import add_white_noise
+
 from meter.modal import ModalModel
 from paramdoc import documented, param
 
@@ -189,4 +191,6 @@ class SensorNoise:
         """:meth:`process` without the input checks."""
         if self.rms_m == 0.0:
             return y.copy()
-        return y + self.rms_m * self._rng.standard_normal((y.shape[1], 2)).T
+        out = np.empty_like(y)
+        add_white_noise(self._rng, self.rms_m, y, out)  # y + rms standard_normal((n, 2)).T, to the bit
+        return out
