@@ -183,3 +183,50 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
     """
     call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
          modes, q, rng, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered, phasor)
+
+
+@numba.njit(cache=True, nogil=True)
+def _modal_outputs(w, modes, q, y):  # pragma: no cover
+    m = q.size
+    n = w.shape[0]
+    st = np.empty((4, m))  # as in _meter_segment: Re q, Im q, output terms
+    for i in range(m):
+        st[0, i] = q[i].real
+        st[1, i] = q[i].imag
+    for t in range(n):
+        for i in range(m):
+            a = st[0, i]
+            b = st[1, i]
+            st[2, i] = modes[C0_RE, i] * a - modes[C0_IM, i] * b
+            st[3, i] = modes[C1_RE, i] * a - modes[C1_IM, i] * b
+            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + w[t, i]
+            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + w[t, m + i]
+        y0 = 0.0
+        y1 = 0.0
+        for i in range(m):
+            y0 += st[2, i]
+            y1 += st[3, i]
+        y[0, t] = y0
+        y[1, t] = y1
+    for i in range(m):
+        q[i] = complex(st[0, i], st[1, i])
+
+
+def modal_outputs(w: np.ndarray, modes: np.ndarray, q: np.ndarray, y: np.ndarray) -> None:
+    """The modal recursion q <- p q + w and two outputs y = Re(c q) (before each sample), in place.
+
+    The tube alone (the meter with its drive off, and :meth:`meter.simulation.ModalSimulator.process`): the
+    recursion and output terms of :func:`meter_segment` without the drive, noise and demodulator.
+
+    Parameters
+    ----------
+    w : (n, 2m) float64, C-contiguous
+        Modal inputs (ZOH gain included), sample by sample: Re in columns 0..m-1, Im in m..2m-1.
+    modes : (8, m) float64
+        Per-mode coefficients as :func:`meter_segment` takes them (rows :data:`P_RE` .. :data:`C1_IM` used).
+    q : (m,) complex128
+        Modal states before the block (in/out).
+    y : (2, n) float64
+        Output: y[:, k] = Re(c q_k) from the state before sample k.
+    """
+    call(_modal_outputs, "modal_outputs", w, modes, q, y)

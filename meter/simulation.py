@@ -6,9 +6,10 @@ recursion with an exact zero-order hold on the input,
 
     q_i[k+1] = p_i q_i[k] + ((p_i - 1) / lambda_i) (V^-1 B u)_i[k],    p_i = exp(lambda_i dt),
 
-which the compiled kernel :func:`dsp_kernels.modal.modal_recursion` runs (all modes in one call, the same
-recursion as :func:`scipy.signal.lfilter` with ``b = [0, 1]``, ``a = [1, -p]``) with its state carried
-between blocks. A is real, so the
+which the compiled kernel :func:`dsp_kernels.instrument.modal_outputs` runs with the outputs (all modes
+sample by sample, the recursion of :func:`scipy.signal.lfilter` with ``b = [0, 1]``, ``a = [1, -p]``) with
+its state carried between blocks; the instrument's :func:`dsp_kernels.instrument.meter_segment` runs the
+same recursion fused with its drive and demodulator. A is real, so the
 eigenvalues come in conjugate pairs whose coordinates are conjugate: only the member with positive
 imaginary part is simulated and the output is y[k] = Re(sum_i w_i (C V)_i q_i[k]) with w_i = 2 for a
 pair and 1 for a real eigenvalue. The output at sample k uses the state x[k] (D = 0), as
@@ -25,18 +26,14 @@ import math
 
 import numpy as np
 
-from dsp_kernels.modal import modal_recursion
+from dsp_kernels.instrument import modal_outputs
 from meter.modal import ModalModel
-
-#: Columns per matrix product in :meth:`ModalSimulator.process`: small enough that OpenBLAS runs it
-#: single-threaded (its threads slowed such skinny products 3-50x on a busy 2-core machine).
-GEMM_COLUMNS = 2048
 
 #: Number of inputs u = [M_act, a0 (6)] (Eq. 8).
 N_INPUTS = 7
 
-#: Samples per internal chunk of :meth:`ModalSimulator.process`: bounds the complex work arrays
-#: (8 modes x 2**16 samples x 16 B = 8 MiB) whatever the caller's block size.
+#: Samples per internal chunk of :meth:`ModalSimulator.process`: bounds the modal-input work array
+#: (2 x 8 modes x 2**16 samples x 8 B = 8 MiB) whatever the caller's block size.
 CHUNK_SAMPLES = 2**16
 
 #: An eigenvalue counts as real when |Im(lambda)| <= this times |lambda| (a conjugate pair's members
@@ -113,16 +110,13 @@ class ModalSimulator:
         self._V_inv = V_inv[keep]
         self._Bg = g[:, None] * (V_inv[keep] @ B)  # (m, 7): ZOH gain times modal input rows
         self._Cw = (C @ V_keep) * weight[None, :]  # (2, m): y = Re(Cw @ q)
-        self._Bg_stacked = np.vstack([self._Bg.real, self._Bg.imag])  # (2m, 7) real
-        self._Cw_re = np.ascontiguousarray(self._Cw.real)
-        self._Cw_im = np.ascontiguousarray(self._Cw.imag)
-        self._Cw_stacked = np.hstack([self._Cw.real, -self._Cw.imag])  # (2, 2m): y = Re(Cw q)
         # Input-by-mode gains and output rows, the layout of the instrument's fused kernel
         # (:func:`dsp_kernels.instrument.meter_segment`).
         self._kernel_modes = np.ascontiguousarray(np.vstack([
             p.real, p.imag, self._Cw.real[0], self._Cw.imag[0], self._Cw.real[-1], self._Cw.imag[-1],
             self._Bg[:, 0].real, self._Bg[:, 0].imag]))
-        self._kernel_casing = np.ascontiguousarray(np.hstack([self._Bg[:, 1:].real.T, self._Bg[:, 1:].imag.T]))
+        self._Bg_columns = np.ascontiguousarray(np.hstack([self._Bg.real.T, self._Bg.imag.T]))  # (7, 2m)
+        self._kernel_casing = np.ascontiguousarray(self._Bg_columns[1:])
         self._b_drive = 0.5 * self._Bg[:, 0]  # half the ZOH modal gain of M_act (cos = (e^+ + e^-)/2)
         self._powers_re = np.ones((lam.size, 1))  # Re, Im of p**j, j = 0.., grown on demand
         self._powers_im = np.zeros((lam.size, 1))
@@ -206,23 +200,15 @@ class ModalSimulator:
         return self._process(u)
 
     def _process(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`process` without the input checks (for callers that have checked ``u``)."""
+        """:meth:`process` without the input checks."""
         n = u.shape[1]
-        m = self._lam.size
         y = np.empty((self.n_outputs, n))
         for start in range(0, n, CHUNK_SAMPLES):
             stop = min(start + CHUNK_SAMPLES, n)
-            length = stop - start
-            # Modal inputs (V^-1 B u) times the ZOH gain, real parts then imaginary parts.
-            w = np.empty((2 * m, length))
-            for s in range(0, length, GEMM_COLUMNS):
-                e = min(s + GEMM_COLUMNS, length)
-                np.matmul(self._Bg_stacked, u[:, start + s : start + e], out=w[:, s:e])
-            z = np.empty((2 * m, length))
-            modal_recursion(self._p, self._q, w, z)  # z: states before each sample, Re then Im
-            for s in range(0, length, GEMM_COLUMNS):
-                e = min(s + GEMM_COLUMNS, length)
-                np.matmul(self._Cw_stacked, z[:, s:e], out=y[:, start + s : start + e])
+            # Modal inputs (V^-1 B u) times the ZOH gain, sample by sample (one BLAS product; a contiguous
+            # copy first: numpy hands a strided view's product to a slow non-BLAS loop), then the recursion.
+            w = np.matmul(np.ascontiguousarray(u[:, start:stop]).T, self._Bg_columns)
+            modal_outputs(w, self._kernel_modes, self._q, y[:, start:stop])
         return y
 
     def _power_table(self, length: int):

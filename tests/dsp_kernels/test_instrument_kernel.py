@@ -117,3 +117,31 @@ def test_meter_segment_block_size_invariance_is_exact():
     odd = _run(*case, 7e-8, 3, [0, 1, 63, 64, 65, 1199, 1201, 5000, 24000], period)
     for key, value in whole.items():
         np.testing.assert_array_equal(odd[key], value, err_msg=key)
+
+
+@pytest.mark.parametrize("m, seed", [(4, 31), (8, 32)])
+def test_modal_outputs_matches_lfilter_and_is_block_size_invariant(m, seed):
+    modes, _, _, q0, _, _, _ = _case(seed, m, 10)
+    rng = np.random.default_rng(seed)
+    n = 24000
+    w = 1e-8 * rng.standard_normal((n, 2 * m))
+    p = modes[0] + 1j * modes[1]
+    c = np.vstack([modes[2] + 1j * modes[3], modes[4] + 1j * modes[5]])
+    q_hist = np.empty((m, n), dtype=complex)
+    q_end = np.empty(m, dtype=complex)
+    for i in range(m):
+        q_hist[i], zf = signal.lfilter([0.0, 1.0], [1.0, -p[i]], w[:, i] + 1j * w[:, m + i], zi=q0[i:i + 1])
+        q_end[i] = zf[0]
+    ref = (c @ q_hist).real
+    q = q0.copy()
+    whole = np.empty((2, n))
+    instrument.modal_outputs(w, modes, q, whole)
+    assert _rel(whole, ref) < 1e-12
+    assert _rel(q, q_end) < 1e-12
+    for block in (240, 1000, 24000):
+        qb = q0.copy()
+        split = np.empty((2, n))
+        for k in range(0, n, block):
+            instrument.modal_outputs(np.ascontiguousarray(w[k:k + block]), modes, qb, split[:, k:k + block])
+        np.testing.assert_array_equal(split, whole)
+        np.testing.assert_array_equal(qb, q)
