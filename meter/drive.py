@@ -546,7 +546,7 @@ class Drive:
 
     def _end_period(self) -> None:
         p = self.params
-        ys, yc, ss, sc, cc = (float(v) for v in self._acc)
+        ys, yc, ss, sc, cc = self._acc.tolist()
         self._acc[:] = 0.0
         det = ss * cc - sc * sc
         b = (cc * ys - sc * yc) / det  # least-squares fit y ~ b sin(theta) + a cos(theta)
