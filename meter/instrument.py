@@ -34,7 +34,7 @@ from meter.simulation import ModalSimulator
 
 #: Samples per chunk of the casing's modal inputs (bounds that work array, 2m x 8 B per sample,
 #: whatever the caller's block size).
-CHUNK_SAMPLES = 2**15
+CHUNK_SAMPLES = 2**12
 
 
 @dataclass(frozen=True)

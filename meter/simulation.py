@@ -33,8 +33,8 @@ from meter.modal import ModalModel
 N_INPUTS = 7
 
 #: Samples per internal chunk of :meth:`ModalSimulator.process`: bounds the modal-input work array
-#: (2 x 8 modes x 2**16 samples x 8 B = 8 MiB) whatever the caller's block size.
-CHUNK_SAMPLES = 2**16
+#: (2 x 8 modes x 2**12 samples x 8 B = 512 KiB, in cache) whatever the caller's block size.
+CHUNK_SAMPLES = 2**12
 
 #: An eigenvalue counts as real when |Im(lambda)| <= this times |lambda| (a conjugate pair's members
 #: differ from real by far more: Im/|lambda| = sqrt(1 - zeta^2)).
