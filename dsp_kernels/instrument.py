@@ -7,9 +7,7 @@ Per sample k of a segment, in one loop (no temporaries, the state in registers):
 2. the tube's sensor outputs y = Re(C_w q_k) from the modal states before the sample, then the exact-ZOH
    modal recursion q_{k+1} = p q_k + B_g u_k on u = [M_k; a0_k] (Eq. 8, as
    :func:`dsp_kernels.modal.modal_recursion` runs it, :mod:`meter.simulation`);
-3. the sensors' white noise, drawn from the instrument's :class:`numpy.random.Generator` sample after
-   sample (s1 then s2), the order of ``standard_normal((n, 2))``: the same stream as
-   :class:`meter.as_built.SensorNoise`;
+3. the sensors' white noise, rms times the draws the caller passes (:meth:`meter.as_built.SensorNoise.draws`);
 4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta);
 5. the demodulator's mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the
    arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`, and the phasor whose argument is the
@@ -39,7 +37,7 @@ P_RE, P_IM, C0_RE, C0_IM, C1_RE, C1_IM, BM_RE, BM_IM = range(8)
 
 
 @numba.njit(cache=True, nogil=True)
-def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, rng,
+def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, noise,
                    noise_rms, sos, zi, fit, s, moment, frequency, theta_out, filtered, phasor):  # pragma: no cover
     m = q.size
     n_sections = sos.shape[0]
@@ -91,8 +89,8 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
             y0 += st[2, i]
             y1 += st[3, i]
         if noise_rms != 0.0:
-            y0 = y0 + noise_rms * rng.standard_normal()
-            y1 = y1 + noise_rms * rng.standard_normal()
+            y0 = y0 + noise_rms * noise[k, 0]
+            y1 = y1 + noise_rms * noise[k, 1]
         s[0, t] = y0
         s[1, t] = y1
         ya = 0.5 * (y0 - y1)
@@ -133,7 +131,7 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
 
 def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: int, amplitude: float,
                   phase0: float, step: float, frequency_hz: float, modes: np.ndarray, q: np.ndarray,
-                  rng: np.random.Generator, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
+                  noise: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
                   s: np.ndarray, moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray,
                   filtered: np.ndarray, phasor: np.ndarray) -> None:
     """The meter's tube, sensors, drive reference and demodulator mixing + low-pass over one segment, in place.
@@ -161,10 +159,11 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
         s1 and of s2 (y = Re(c q)), and of the ZOH input gain of M_act (rows :data:`P_RE` .. :data:`BM_IM`).
     q : (m,) complex128
         Modal states before the segment (in/out).
-    rng : numpy.random.Generator
-        The sensors' noise generator (advanced by 2 draws per sample unless ``noise_rms`` is 0).
+    noise : (length, 2) float64
+        The sensors' standard normal draws for the segment's samples [s1, s2] (not read if ``noise_rms`` is 0:
+        then any array).
     noise_rms : float
-        Sensor noise RMS [m].
+        Sensor noise RMS [m]: s_i = y_i + noise_rms noise[k, i].
     sos : (n_sections, 6) float64
         Demodulator low-pass sections (a0 = 1).
     zi : (n_sections, 4, 2) float64
@@ -182,7 +181,7 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
         Delta phi = phi1 - phi2 + pi (Eq. 23-24, 14).
     """
     call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
-         modes, q, rng, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered, phasor)
+         modes, q, noise, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered, phasor)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -35,3 +35,19 @@ def add_white_noise(rng: np.random.Generator, rms: float, x: np.ndarray, out: np
         Output (may be ``x`` itself).
     """
     call(_add_white_noise, "add_white_noise", rng, rms, x, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _standard_normal_into(rng, out):  # pragma: no cover
+    flat = out.reshape(out.size)
+    for k in range(flat.size):
+        flat[k] = rng.standard_normal()
+
+
+def standard_normal_into(rng: np.random.Generator, out: np.ndarray) -> None:
+    """Fill the C-contiguous ``out`` with ``rng``'s standard normal draws in C order, in place: the values
+    of ``rng.standard_normal(out.shape)`` to the bit (numba's ``Generator`` runs numpy's algorithm on the same
+    bit generator; tested), without numpy's per-call overhead."""
+    if not out.flags.c_contiguous:
+        raise ValueError("out must be C-contiguous")
+    call(_standard_normal_into, "standard_normal_into", rng, out)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from dsp_kernels.noise import add_white_noise
+from dsp_kernels.noise import standard_normal_into
 
 from meter.modal import ModalModel
 from paramdoc import documented, param
@@ -146,11 +146,16 @@ class SensorNoiseParams:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
 
 
+#: Samples of noise :class:`SensorNoise` draws ahead (2 draws each): one generator call per this many samples.
+NOISE_BUFFER_SAMPLES = 8192
+
+
 class SensorNoise:
     """Adds the sensors' white noise to [s1, s2] blocks.
 
     The generator draws sample after sample (both sensors per sample) from one stream, so any block
-    split gives the same noise as one whole record.
+    split gives the same noise as one whole record. The draws are made :data:`NOISE_BUFFER_SAMPLES`
+    samples ahead (the same stream, in the same order).
 
     Parameters
     ----------
@@ -171,12 +176,29 @@ class SensorNoise:
                                      or run_seed < 0):
             raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
         self._rng = np.random.default_rng(params.seed if run_seed is None else [params.seed, int(run_seed)])
+        self._ahead = np.empty((NOISE_BUFFER_SAMPLES, 2))
+        self._next = NOISE_BUFFER_SAMPLES  # first unused row of ``_ahead``
 
-    @property
-    def generator(self) -> np.random.Generator:
-        """The noise generator: callers that add the noise themselves (the instrument's compiled kernel)
-        draw from it sample-major, s1 then s2, ``rms_m`` times each draw, as :meth:`process` does."""
-        return self._rng
+    def draws(self, n: int) -> np.ndarray:
+        """The standard normal draws of the next ``n`` samples, (n, 2) [s1, s2]: the generator's
+        ``standard_normal((n, 2))`` however the samples are asked for. The noise is ``rms_m`` times them
+        (callers that add it themselves: the instrument's compiled kernel). Possibly a view of the
+        draw-ahead buffer, valid until the next call."""
+        left = NOISE_BUFFER_SAMPLES - self._next
+        if n <= left:
+            self._next += n
+            return self._ahead[self._next - n:self._next]
+        out = np.empty((n, 2))
+        out[:left] = self._ahead[self._next:]
+        rest = n - left
+        if rest >= NOISE_BUFFER_SAMPLES:
+            standard_normal_into(self._rng, out[left:])
+            self._next = NOISE_BUFFER_SAMPLES
+        else:
+            standard_normal_into(self._rng, self._ahead)
+            out[left:] = self._ahead[:rest]
+            self._next = rest
+        return out
 
     def process(self, y) -> np.ndarray:
         """[s1, s2] (2, n) [m] plus noise; returns a new array."""
@@ -191,6 +213,4 @@ class SensorNoise:
         """:meth:`process` without the input checks."""
         if self.rms_m == 0.0:
             return y.copy()
-        out = np.empty_like(y)
-        add_white_noise(self._rng, self.rms_m, y, out)  # y + rms standard_normal((n, 2)).T, to the bit
-        return out
+        return y + self.rms_m * self.draws(y.shape[1]).T

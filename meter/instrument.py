@@ -8,7 +8,7 @@ boundaries of the absolute sample index; per segment, one pass of the compiled k
    a period, hence causal);
 2. the tube (Eq. 8 with u = [M_act; a0], the exact-ZOH modal recursion of :class:`ModalSimulator`) and
    its sensor outputs;
-3. the sensors' noise (:class:`~meter.as_built.SensorNoise`'s generator, its stream);
+3. the sensors' noise (:meth:`~meter.as_built.SensorNoise.draws`, its stream);
 4. the drive's phase-detector sums on the measured y_act = (s1 - s2)/2 (:class:`~meter.drive.Drive`,
    whose loops update at the period's end);
 5. the demodulator's mixing and low-pass (:class:`~meter.demodulator.PhaseDemodulator`), whose phases
@@ -35,6 +35,9 @@ from meter.simulation import ModalSimulator
 #: Samples per chunk of the casing's modal inputs (bounds that work array, 2m x 8 B per sample,
 #: whatever the caller's block size).
 CHUNK_SAMPLES = 2**12
+
+#: The kernel's noise argument when the sensors are noise-free (not read).
+NO_DRAWS = np.zeros((0, 2))
 
 
 @dataclass(frozen=True)
@@ -228,8 +231,9 @@ class MeterInstrument:
             w = np.matmul(np.ascontiguousarray(a0[:, w_start:w_stop]).T, casing)
             while pos < w_stop:
                 offset, length, amplitude, phase0, step = drive.next_segment_parameters(w_stop - pos)
+                draws = noise.draws(length) if noise.rms_m else NO_DRAWS
                 meter_segment(w, w_start, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
-                              noise.generator, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
+                              draws, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
                               freq, theta, filtered, phasor)
                 if drive.starting:
                     sl = slice(pos, pos + length)

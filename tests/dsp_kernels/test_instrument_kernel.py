@@ -36,8 +36,9 @@ def _run(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, cuts, period):
         pos = a
         while pos < b:
             length = min(b - pos, period - pos % period)
+            draws = rng.standard_normal((length, 2)) if noise_rms else np.zeros((0, 2))
             instrument.meter_segment(w, 0, pos, length, pos % period, drive["amplitude"], drive["phase0"],
-                                     drive["step"], 88.0, modes, q, rng, noise_rms, sos, zi, fit, s, moment,
+                                     drive["step"], 88.0, modes, q, draws, noise_rms, sos, zi, fit, s, moment,
                                      freq, theta, filtered, phasor)
             pos += length
     return dict(s=s, moment=moment, theta=theta, filtered=filtered, phasor=phasor, q=q, zi=zi, fit=fit, freq=freq)

@@ -31,3 +31,11 @@ def test_add_white_noise_block_size_invariance_is_exact():
         for k in range(0, x.shape[1], block):
             noise.add_white_noise(rng, 1.0, x[:, k:k + block], split[:, k:k + block])
         np.testing.assert_array_equal(split, whole)
+
+
+def test_standard_normal_into_equals_numpy_to_the_bit():
+    out = np.empty((5000, 2))
+    noise.standard_normal_into(np.random.default_rng([7301, 8]), out)
+    np.testing.assert_array_equal(out, np.random.default_rng([7301, 8]).standard_normal((5000, 2)))
+    with pytest.raises(ValueError, match="contiguous"):
+        noise.standard_normal_into(np.random.default_rng(0), out.T)
