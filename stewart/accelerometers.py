@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.daq import quantise
+from dsp_kernels.daq import draw_quantise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -61,6 +61,7 @@ class AccelerometerArray:
         self.fs_hz = float(fs_hz)
         self.first_sample = 0
         self._rng = np.random.default_rng(params.seed)
+        self.process(np.zeros((N_LEGS, 0)))  # loads the compiled kernel now, not on the first block
 
     @property
     def quantum_v(self) -> float:
@@ -71,6 +72,11 @@ class AccelerometerArray:
     def noise_rms_m_s2(self) -> float:
         """RMS of the white noise per sample, ASD * sqrt(fs / 2) [m/s^2]."""
         return self.params.noise_asd_m_s2_rthz * np.sqrt(self.fs_hz / 2)
+
+    @property
+    def generator(self) -> np.random.Generator:
+        """The noise generator (replaced by :meth:`reset`): ``(n, 6)`` standard normal draws per block."""
+        return self._rng
 
     def reset(self) -> None:
         """Back to sample 0 with the noise stream restarted from the seed."""
@@ -86,13 +92,13 @@ class AccelerometerArray:
             raise ValueError("leg_acc contains NaN or inf")
         n = a.shape[1]
         p = self.params
-        noise = self._rng.standard_normal((n, N_LEGS))  # sample-major: the same stream for any block split
         volts = np.empty((N_LEGS, n))
         acceleration = np.empty((N_LEGS, n))
-        # Noise, sensitivity, rounding to the ADC step and clipping in one compiled pass (numpy's
+        # Noise (drawn sample-major, (n, 6) per block: the same stream for any block split), sensitivity,
+        # rounding to the ADC step and clipping in one compiled pass (numpy's
         # round(((a + noise) * sensitivity) / q) clipped, to the bit).
-        n_clipped = quantise(np.ascontiguousarray(a), noise, self.noise_rms_m_s2, p.sensitivity_v_per_m_s2,
-                             self.quantum_v, float(2 ** (p.bits - 1)), volts, acceleration)
+        n_clipped = draw_quantise(np.ascontiguousarray(a), self._rng, self.noise_rms_m_s2, p.sensitivity_v_per_m_s2,
+                                  self.quantum_v, float(2 ** (p.bits - 1)), volts, acceleration)
         block = AccelerometerBlock(
             first_sample=self.first_sample,
             fs_hz=self.fs_hz,

@@ -32,7 +32,7 @@ from stewart.geometry import (
     transport_matrix,
 )
 from stewart.params import PlatformParams
-from stewart.zoh import ModalZOH
+from stewart.zoh import ModalZOH, Projection
 
 #: Output blocks of :func:`state_space`, six rows each, in this order.
 OUTPUT_BLOCKS: tuple[str, ...] = ("platform", "casing", "legs", "elongation", "coil_force")
@@ -241,6 +241,8 @@ class LinearPlatform:
         self.params = params
         self.fs_hz = float(fs_hz)
         self._sim = ModalZOH(*state_space(params), fs_hz=self.fs_hz)
+        self._current_to_force = current_to_force_command(params)
+        self._projections: dict[tuple[tuple[str, ...], bool], Projection] = {}
         self._n_states = 18 if params.coil.time_constant_s > 0 else 12
         self.first_sample = 0
 
@@ -259,7 +261,40 @@ class LinearPlatform:
 
     def process_currents(self, current_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
         """Advance by one block driven by the six coil current commands i_cmd (6, n) [A]; see :meth:`process`."""
-        return self.process(current_to_force_command(self.params) @ _currents(current_cmd), floor_acc)
+        return self.process(self._current_to_force @ _currents(current_cmd), floor_acc)
+
+    def process_currents_selected(self, current_cmd: np.ndarray, floor_acc: np.ndarray | None = None,
+                                  outputs: tuple[str, ...] = OUTPUT_BLOCKS) -> dict[str, np.ndarray]:
+        """:meth:`process_currents` computing only the ``outputs`` blocks (of :data:`OUTPUT_BLOCKS`), by name.
+
+        The same state advance and the same numbers (a still floor costs nothing here: its inputs are
+        left out, not multiplied as zeros); what a stage that publishes a few outputs uses.
+        """
+        i = _currents(current_cmd)
+        key = (tuple(outputs), floor_acc is not None)
+        proj = self._projections.get(key)
+        if proj is None:
+            unknown = [o for o in outputs if o not in OUTPUT_BLOCKS]
+            if unknown:
+                raise ValueError(f"outputs must be among {OUTPUT_BLOCKS}, got {unknown}")
+            rows = np.concatenate([np.arange(6 * OUTPUT_BLOCKS.index(o), 6 * OUTPUT_BLOCKS.index(o) + 6)
+                                   for o in outputs])
+            # u = [F_cmd; a_f], or F_cmd alone for a still floor (the selections are exact)
+            input_map = np.eye(12) if key[1] else np.eye(12, 6)
+            proj = self._projections[key] = self._sim.projection(input_map, rows)
+        f = self._current_to_force @ i
+        if floor_acc is None:
+            v = f
+        else:
+            a = np.asarray(floor_acc, dtype=float)
+            if a.shape != i.shape:
+                raise ValueError(f"floor_acc must have the shape of current_cmd {i.shape}, got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError("floor_acc contains NaN or inf")
+            v = np.vstack([f, a])
+        y = self._sim.process_projected(v, proj)
+        self.first_sample += i.shape[1]
+        return {name: y[6 * j:6 * j + 6] for j, name in enumerate(outputs)}
 
     def process(self, force_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
         """Advance by one block.

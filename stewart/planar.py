@@ -34,7 +34,7 @@ from stewart.geometry import (
     jacobian,
     leg_vectors,
 )
-from stewart.linear import PlatformBlock, _currents, check_inputs, current_to_force_command
+from stewart.linear import OUTPUT_BLOCKS, PlatformBlock, _currents, check_inputs, current_to_force_command
 from stewart.params import PlatformParams
 
 #: Projected legs shorter than this fraction of the longest contribute nothing and are dropped.
@@ -45,6 +45,9 @@ MERGE_TOL_M = 1e-12
 SOLVER_ITERATIONS = 10
 
 OUT_OF_PLANE: tuple[int, int, int] = (0, 4, 5)
+#: PlatformBlock attribute of each output block of :data:`stewart.linear.OUTPUT_BLOCKS`.
+_BLOCK_FIELDS = {"platform": "platform_acceleration", "casing": "casing_acceleration", "legs": "leg_acceleration",
+                 "elongation": "leg_elongation", "coil_force": "coil_force"}
 
 
 def planar_legs(params: PlatformParams) -> list[dict]:
@@ -170,6 +173,13 @@ class PymunkPlanarPlatform:
         tiny = np.abs(f[oop]) <= 1e-9 * (np.max(np.abs(f)) if f.size else 0.0)
         f[oop] = np.where(tiny, 0.0, f[oop])
         return self.process(f, floor_acc)
+
+    def process_currents_selected(self, current_cmd: np.ndarray, floor_acc: np.ndarray | None = None,
+                                  outputs: tuple[str, ...] = OUTPUT_BLOCKS) -> dict[str, np.ndarray]:
+        """:meth:`process_currents`' ``outputs`` blocks by name (see
+        :meth:`stewart.linear.LinearPlatform.process_currents_selected`)."""
+        block = self.process_currents(current_cmd, floor_acc)
+        return {name: getattr(block, _BLOCK_FIELDS[name]) for name in outputs}
 
     def process(self, force_cmd: np.ndarray, floor_acc: np.ndarray | None = None) -> PlatformBlock:
         """Advance by one block; see :meth:`stewart.linear.LinearPlatform.process`."""

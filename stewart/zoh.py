@@ -15,6 +15,8 @@ positive imaginary part is run, and counted twice.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from dsp_kernels.modal import real_modal_sections
@@ -25,6 +27,28 @@ REAL_EIGENVALUE_TOL = 1e-12
 MAX_EIGVEC_CONDITION = 1e10
 #: |lambda dt| below this uses the series of (exp(x) - 1)/x (a pole at or near the origin).
 SMALL_EXPONENT = 1e-8
+
+
+@dataclass(frozen=True)
+class Projection:
+    """A :class:`ModalZOH` seen through an input map and an output selection (:meth:`ModalZOH.projection`).
+
+    Attributes
+    ----------
+    g : (n_w, q) array
+        Modal inputs per input v (ZOH gain included).
+    c : (r, n_w) array
+        Selected outputs per modal state.
+    d : (r, q) array
+        Selected feedthrough per input v.
+    has_d : bool
+        Whether d has a nonzero entry.
+    """
+
+    g: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    has_d: bool
 
 
 class ModalZOH:
@@ -92,6 +116,10 @@ class ModalZOH:
         self._vinv_pair = vinv[pair_idx]
         self._nr, self._npair = nr, npair
         self.reset()
+        # Load the compiled kernel now (compile it after an install), not on the first block.
+        empty = np.zeros((self._in.shape[0], 0))
+        real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
+                            self._zi_a, self._zi_b, empty, empty.copy())
 
     @property
     def n_modes(self) -> int:
@@ -117,6 +145,30 @@ class ModalZOH:
             y0, y1 = part(z0), part(z1)
             self._zi_a[:, row, 0] = y0
             self._zi_a[:, row, 1] = y1 + self._den[:, 1] * y0
+
+    def projection(self, input_map: np.ndarray, rows: np.ndarray) -> Projection:
+        """The simulator seen through ``u = input_map @ v`` with only the outputs ``rows``, for
+        :meth:`process_projected` (the matrices folded once, not per block)."""
+        input_map = np.asarray(input_map, dtype=float)
+        if input_map.ndim != 2 or input_map.shape[0] != self.n_inputs:
+            raise ValueError(f"input_map must have {self.n_inputs} rows, got shape {input_map.shape}")
+        d = np.ascontiguousarray(self._d[rows] @ input_map)
+        return Projection(np.ascontiguousarray(self._in @ input_map), np.ascontiguousarray(self._out[rows]), d,
+                          bool(np.any(d)))
+
+    def process_projected(self, v: np.ndarray, proj: Projection) -> np.ndarray:
+        """The outputs ``rows`` of :meth:`process` for ``u = input_map @ v`` (``proj`` from
+        :meth:`projection`): y (len(rows), k) for v (q, k), the state carrying over as in :meth:`process`.
+        Equal to ``process(input_map @ v)[rows]`` to rounding (the products are associated differently)."""
+        k = v.shape[1]
+        w = proj.g @ v
+        z = np.empty((w.shape[0], k))
+        real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
+                            self._zi_a, self._zi_b, w, z)
+        y = proj.c @ z
+        if proj.has_d:
+            y += proj.d @ v
+        return y
 
     def process(self, u: np.ndarray) -> np.ndarray:
         """Outputs y (p, k) for the inputs u (m, k); the state carries over to the next call."""

@@ -78,10 +78,9 @@ class PlatformStage:
         """Advance by one block of coil current commands (6, n) [A]."""
         n = np.shape(current_cmd)[1]
         floor = None if self.floor is None else self.floor.next(n)
-        block = self.platform.process_currents(current_cmd, floor)
-        measured = self.accelerometers.process(block.leg_acceleration)
-        out = PlatformOutput(self.first_sample, block.casing_acceleration, measured.acceleration,
-                             block.leg_elongation)
+        y = self.platform.process_currents_selected(current_cmd, floor, ("casing", "legs", "elongation"))
+        measured = self.accelerometers.process(y["legs"])
+        out = PlatformOutput(self.first_sample, y["casing"], measured.acceleration, y["elongation"])
         self.first_sample += n
         return out
 

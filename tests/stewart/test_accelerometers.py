@@ -113,3 +113,17 @@ def test_reconstruction_error_is_the_mapped_noise(params, record):
 def test_bad_input(params, bad):
     with pytest.raises(ValueError, match="leg_acc"):
         AccelerometerArray(params.accelerometer, FS).process(bad)
+
+
+def test_readings_are_numpys_noise_stream_from_the_seed(params, record):
+    """The compiled DAQ draws the seed's ``standard_normal((n, 6))`` stream (numpy's reference below)."""
+    p = params.accelerometer
+    sensors = AccelerometerArray(p, FS)
+    noise = np.random.default_rng(p.seed).standard_normal((24000, 6))
+    a = record.leg_acceleration
+    top = 2 ** (p.bits - 1)
+    code = np.clip(np.round(((a + noise.T * sensors.noise_rms_m_s2) * p.sensitivity_v_per_m_s2) / sensors.quantum_v),
+                   -top, top - 1)
+    blk = sensors.process(a)
+    np.testing.assert_array_equal(blk.volts, code * sensors.quantum_v)
+    np.testing.assert_array_equal(blk.acceleration, code * sensors.quantum_v / p.sensitivity_v_per_m_s2)

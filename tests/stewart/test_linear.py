@@ -60,6 +60,40 @@ def test_block_size_invariance(params):
         assert plat.first_sample == 24000
 
 
+@pytest.mark.parametrize("tau", [0.0, 5e-4])
+@pytest.mark.parametrize("with_floor", [False, True])
+def test_selected_outputs_are_those_of_the_full_block(tau, with_floor):
+    """process_currents_selected: the chosen output blocks of process_currents (to rounding), the same
+    state advance, and exactly the same result for any block split (240, 1000, 24 000 samples)."""
+    p = platform_params({"coil": {"time_constant_s": tau}})
+    rng = np.random.default_rng(6)
+    i = 0.1 * rng.standard_normal((6, 24000))
+    floor = 0.1 * rng.standard_normal((6, 24000)) if with_floor else None
+    full = LinearPlatform(p, FS).process_currents(i, floor)
+    names = ("casing", "legs", "elongation")
+    for bs in (240, 1000, 24000):
+        plat = LinearPlatform(p, FS)
+        parts = [plat.process_currents_selected(i[:, k:k + bs], None if floor is None else floor[:, k:k + bs], names)
+                 for k in range(0, 24000, bs)]
+        got = {name: np.hstack([b[name] for b in parts]) for name in names}
+        if bs == 240:
+            first = got
+        for name in names:
+            np.testing.assert_array_equal(got[name], first[name])
+        assert plat.first_sample == 24000
+    for name, attr in zip(names, ("casing_acceleration", "leg_acceleration", "leg_elongation"), strict=True):
+        want = getattr(full, attr)
+        np.testing.assert_allclose(first[name], want, rtol=0, atol=1e-13 * np.abs(want).max())
+    # the state carried on: one more block through the full path continues the full record
+    plat = LinearPlatform(p, FS)
+    plat.process_currents_selected(i[:, :12000], None if floor is None else floor[:, :12000], ("casing",))
+    rest = plat.process_currents(i[:, 12000:], None if floor is None else floor[:, 12000:]).casing_acceleration
+    np.testing.assert_allclose(rest, full.casing_acceleration[:, 12000:], rtol=0,
+                               atol=1e-13 * np.abs(full.casing_acceleration).max())
+    with pytest.raises(ValueError, match="outputs must be among"):
+        LinearPlatform(p, FS).process_currents_selected(i[:, :10], None, ("casing", "speed"))
+
+
 def test_static_deflection(params):
     # a constant force settles at x = K^-1 F (elongation J K^-1 F), platform acceleration -> 0
     force = np.array([1.0, -2.0, 3.0, 0.1, -0.2, 0.05])

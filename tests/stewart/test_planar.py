@@ -137,3 +137,6 @@ def test_coil_currents_of_an_in_plane_command_give_its_motion(params):
     a = PymunkPlanarPlatform(params, 24000.0).process_currents(i)
     b = PymunkPlanarPlatform(params, 24000.0).process(f)
     np.testing.assert_allclose(a.casing_acceleration, b.casing_acceleration, rtol=1e-9, atol=1e-9)
+    sel = PymunkPlanarPlatform(params, 24000.0).process_currents_selected(i, None, ("casing", "elongation"))
+    np.testing.assert_array_equal(sel["casing"], a.casing_acceleration)
+    np.testing.assert_array_equal(sel["elongation"], a.leg_elongation)
