@@ -14,7 +14,10 @@ the campaign's setup), one call per kernel per simulated second:
   its accelerometers' noise; the instrument alone draws its sensors' 2);
 * excitation + platform: band-limited random forces (``standard_normal`` (6, n) through the band-pass
   ``sosfilt``), one ``lfilter`` with the platform's whole denominator on one summed input, the
-  accelerometers' noise (``standard_normal`` (6, n)) and quantisation (``round`` and ``clip``).
+  accelerometers' noise (``standard_normal`` (6, n)) and quantisation (``round`` and ``clip``);
+  ``platform_node_floor`` (a variant, beside the issue's) leaves out the random forces: the campaign's
+  drive now comes from the shaker controller, whose time the bench counts as the controller's stage, so
+  this is the floor of the platform node alone (coil currents in, casing motion and readings out).
 
 Each floor is the median over ``repeats`` passes of ``seconds`` simulated seconds [s per simulated s].
 Imported by ``benchmarks/campaign.py`` and ``benchmarks/meter_replay.py``.
@@ -100,8 +103,9 @@ def meter_floor(setup, seconds: int = 8, repeats: int = 3, noise_channels: int =
     return _median_per_second(kernel, seconds, repeats)
 
 
-def platform_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
-    """Random forces + summed-input platform lfilter + accelerometer noise and quantisation [s per s]."""
+def platform_floor(setup, seconds: int = 8, repeats: int = 3, forces: bool = True) -> float:
+    """Random forces + summed-input platform lfilter + accelerometer noise and quantisation [s per s]
+    (without the random forces if not ``forces``)."""
     fs = setup.fs_hz
     n = int(fs)
     band = setup.excitation.random
@@ -117,11 +121,22 @@ def platform_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
     zs = np.zeros((sos.shape[0], 6, 2))
     zi = np.zeros(a.size - 1)
 
+    u = None if forces else 1e-3 * rng.standard_normal(n)  # the summed input of forces from elsewhere
+
     def kernel(_s):
         nonlocal zs, zi
-        f, zs = signal.sosfilt(sos, rng.standard_normal((6, n)), axis=-1, zi=zs)
-        y, zi = signal.lfilter(b, a, f[0], zi=zi)
+        if forces:
+            f, zs = signal.sosfilt(sos, rng.standard_normal((6, n)), axis=-1, zi=zs)
+            y, zi = signal.lfilter(b, a, f[0], zi=zi)
+        else:
+            y, zi = signal.lfilter(b, a, u, zi=zi)
         v = rng.standard_normal((6, n))
         np.clip(np.round(v / q), -top, top - 1)
 
     return _median_per_second(kernel, seconds, repeats)
+
+
+def platform_node_floor(setup, seconds: int = 8, repeats: int = 3) -> float:
+    """The platform node alone: summed-input platform lfilter + accelerometer noise and quantisation
+    [s per s] (:func:`platform_floor` without the random forces)."""
+    return platform_floor(setup, seconds, repeats, forces=False)

@@ -54,14 +54,11 @@ class PlatformOutput:
         a0 at the meter origin, physical [m/s^2, rad/s^2].
     leg_acceleration_measured : (6, n) array
         The six leg accelerometers as the DAQ reads them, in acceleration units [m/s^2].
-    leg_elongation : (6, n) array
-        Leg elongations q [m] (for the pose display).
     """
 
     first_sample: int
     casing_acceleration: np.ndarray
     leg_acceleration_measured: np.ndarray
-    leg_elongation: np.ndarray
 
 
 class PlatformStage:
@@ -78,9 +75,10 @@ class PlatformStage:
         """Advance by one block of coil current commands (6, n) [A]."""
         n = np.shape(current_cmd)[1]
         floor = None if self.floor is None else self.floor.next(n)
-        y = self.platform.process_currents_selected(current_cmd, floor, ("casing", "legs", "elongation"))
+        # Only what the node publishes: the platform's other outputs are not computed.
+        y = self.platform.process_currents_selected(current_cmd, floor, ("casing", "legs"))
         measured = self.accelerometers.process(y["legs"])
-        out = PlatformOutput(self.first_sample, y["casing"], measured.acceleration, y["elongation"])
+        out = PlatformOutput(self.first_sample, y["casing"], measured.acceleration)
         self.first_sample += n
         return out
 
