@@ -8,5 +8,5 @@ cached on disk, and timed on its first call (:mod:`dsp_kernels.compiled`).
 - :mod:`dsp_kernels.demodulation`: the demodulator's mixing and low-pass;
 - :mod:`dsp_kernels.instrument`: the meter's whole signal path per control-period segment (drive
   reference, modal recursion, sensor noise, phase-detector sums, mixing and low-pass) in one pass;
-- :mod:`dsp_kernels.daq`: accelerometer noise, sensitivity and quantisation.
+- :mod:`dsp_kernels.daq`: accelerometer noise (drawn in the kernel, numpy's stream), sensitivity and quantisation.
 """

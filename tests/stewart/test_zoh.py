@@ -46,3 +46,26 @@ def test_defective_matrix_rejected():
     jordan = np.array([[-1.0, 1.0], [0.0, -1.0]])
     with pytest.raises(ValueError, match="diagonalisable"):
         ModalZOH(jordan, np.eye(2), np.eye(2), np.zeros((2, 2)), 100.0)
+
+
+def test_projection_is_the_selected_outputs_of_the_mapped_inputs():
+    """process_projected(v) = process(input_map @ v)[rows] (to rounding), block by block, with the state
+    carried on between the two paths."""
+    a, b, c, d = system_with_real_complex_and_zero_poles()
+    fs = 1000.0
+    rng = np.random.default_rng(3)
+    input_map = rng.standard_normal((2, 3))
+    v = rng.standard_normal((3, 3000))
+    rows = np.array([0, 2])
+    ref = ModalZOH(a, b, c, d, fs)
+    sim = ModalZOH(a, b, c, d, fs)
+    proj = sim.projection(input_map, rows)
+    for k in range(0, 2000, 240):
+        want = ref.process(input_map @ v[:, k:k + 240])[rows]
+        got = sim.process_projected(v[:, k:k + 240], proj)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    # the state is the simulator's: the full path continues where the projected one stopped
+    np.testing.assert_allclose(sim.process(input_map @ v[:, 2000:]), ref.process(input_map @ v[:, 2000:]),
+                               rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="input_map must have 2 rows"):
+        sim.projection(np.eye(3), rows)
