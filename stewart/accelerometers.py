@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.daq import draw_quantise
+from dsp_kernels.daq import add_noise, draw_quantise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -164,8 +164,11 @@ class CasingAccelerometers:
     def __init__(self, asd: float, fs_hz: float, seed: int | list[int]) -> None:
         self.rms = float(asd) * np.sqrt(fs_hz / 2)
         self._rng = np.random.default_rng(seed)
+        self.process(np.zeros((6, 0)))  # loads the compiled kernel now, not on the first block
 
     def process(self, a0: np.ndarray) -> np.ndarray:
-        out = self._rng.standard_normal((a0.shape[1], a0.shape[0])).T * self.rms
-        out += a0
+        a = np.ascontiguousarray(a0, dtype=float)
+        out = np.empty_like(a)
+        # noise drawn (n, 6) sample-major and added in one compiled pass (numpy's draws, to the bit)
+        add_noise(a, self._rng, self.rms, out)
         return out

@@ -26,3 +26,15 @@ def test_noise_level_is_the_white_asd():
 def test_zero_asd_passes_a0_through():
     a0 = np.arange(12.0).reshape(6, 2)
     np.testing.assert_array_equal(CasingAccelerometers(0.0, FS, 0).process(a0), a0)
+
+
+def test_readings_are_numpys_noise_stream_from_the_seed():
+    """The compiled kernel draws the seed's ``standard_normal((n, 6))`` and adds it as numpy would, for
+    blocks of 240, 1000 and 24 000 samples."""
+    rms = 3e-6 * np.sqrt(FS / 2)
+    a0 = np.random.default_rng(1).standard_normal((6, 48000))
+    want = np.random.default_rng([4472, 7, 1]).standard_normal((48000, 6)).T * rms + a0
+    for block in (240, 1000, 24000):
+        acc = CasingAccelerometers(3e-6, FS, [4472, 7, 1])
+        np.testing.assert_array_equal(np.hstack([acc.process(a0[:, k:k + block]) for k in range(0, 48000, block)]),
+                                      want)
