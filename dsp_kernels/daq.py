@@ -4,7 +4,6 @@
 channel's ``numpy.random.Generator``, the same stream as ``standard_normal((n, n_ch))`` (numba runs
 numpy's own algorithm on the generator's bit generator, whose state it advances), about 3x faster than
 numpy's array fill and without the (n, n_ch) temporary. Both run the same per-reading code.
-:func:`add_noise` is the analogue chain without a DAQ: white noise drawn the same way, added.
 
 The kernels run without the GIL and do not take the generator's lock: a generator passed here must not
 be drawn from by another thread meanwhile (each sensor array owns its own).
@@ -56,32 +55,6 @@ def _draw_quantise(a, rng, noise_rms, sensitivity, quantum, top, volts, accelera
             volts[j, k] = v
             acceleration[j, k] = v / sensitivity
     return clipped
-
-
-@numba.njit(cache=True, nogil=True)
-def _add_noise(a, rng, noise_rms, out):  # pragma: no cover
-    n_ch, n = a.shape
-    for k in range(n):  # sample-major: the generator's order for a (n, n_ch) draw
-        for j in range(n_ch):
-            out[j, k] = rng.standard_normal() * noise_rms + a[j, k]
-
-
-def add_noise(a: np.ndarray, rng: np.random.Generator, noise_rms: float, out: np.ndarray) -> None:
-    """White noise added to ``a``: ``out = rng.standard_normal((n, n_ch)).T * noise_rms + a``, the same
-    draws and arithmetic (equal to the bit, tested), in place.
-
-    Parameters
-    ----------
-    a : (n_ch, n) float64
-        The noise-free signals.
-    rng : numpy.random.Generator
-        The noise generator; advanced by n * n_ch standard normal draws.
-    noise_rms : float
-        Standard deviation of the noise per sample [units of a].
-    out : (n_ch, n) float64
-        Output (may be ``a`` itself).
-    """
-    call_value(_add_noise, "add_noise", a, rng, noise_rms, out)
 
 
 def quantise(a: np.ndarray, noise: np.ndarray, noise_rms: float, sensitivity: float, quantum: float, top: float,

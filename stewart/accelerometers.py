@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.daq import add_noise, draw_quantise
+from dsp_kernels.daq import draw_quantise
+from dsp_kernels.noise import add_white_noise
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -170,5 +171,5 @@ class CasingAccelerometers:
         a = np.ascontiguousarray(a0, dtype=float)
         out = np.empty_like(a)
         # noise drawn (n, 6) sample-major and added in one compiled pass (numpy's draws, to the bit)
-        add_noise(a, self._rng, self.rms, out)
+        add_white_noise(self._rng, self.rms, a, out)
         return out

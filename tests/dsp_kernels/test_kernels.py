@@ -166,14 +166,3 @@ def test_draw_quantise_draws_numpys_stream_and_equals_quantise_to_the_bit():
         np.testing.assert_array_equal(gen.standard_normal(4), after)
     assert compiled.first_call_s["draw_quantise"] >= 0
 
-
-def test_add_noise_draws_numpys_stream_to_the_bit():
-    a = np.random.default_rng(10).standard_normal((3, 5000))
-    ref = np.random.default_rng(11)
-    want = ref.standard_normal((5000, 3)).T * 0.25 + a
-    after = ref.standard_normal(3)
-    gen = np.random.default_rng(11)
-    out = np.empty_like(a)
-    daq.add_noise(a, gen, 0.25, out)
-    np.testing.assert_array_equal(out, want)
-    np.testing.assert_array_equal(gen.standard_normal(3), after)
