@@ -1,7 +1,8 @@
 """Benchmark of the default campaign in one process (``bench reproduce --in-process`` without the files).
 
-Prints the campaign's wall time, the time per simulated second of each stage (excitation + platform,
-meter, estimator) summed over the runs, the real-time factor (simulated time / wall time; goal >= 50x,
+Prints the campaign's wall time, the time per simulated second of each node's work (controller,
+platform, meter, estimator) summed over the runs, and of each stage of issue 10 (excitation + platform =
+controller + platform: the drive comes from the shaker controller; meter; estimator), the real-time factor (simulated time / wall time; goal >= 50x,
 aim 100x), the peak memory, and the meter simulation against ``scipy.signal.lsim`` on the same state
 space and input (goal >= 20x faster at <= 1e-6 relative difference), measured in this process.
 
@@ -123,17 +124,23 @@ def main() -> None:
     cpu = time.process_time() - cpu0 - floored.floor_wall  # the floors ran on an otherwise busy process
     wall -= floored.floor_wall
     simulated = sum(r.duration_s for r in results.values())
-    stage = {k: sum(getattr(r.times, k) for r in results.values()) for k in ("excitation_platform", "meter",
-                                                                              "estimator")}
+    parts = {k: sum(getattr(r.times, k) for r in results.values())
+             for k in ("controller", "excitation_platform", "meter", "estimator")}
     print(f"campaign: {len(results)} runs, {simulated:g} s simulated, wall {wall:.2f} s (without the floor "
           f"measurements, {floored.floor_wall:.2f} s); this process had the CPU {cpu / wall:.0%} of that time")
-    for k, v in stage.items():
-        print(f"  {k:20s} {1e3 * v / simulated:7.2f} ms per simulated second ({v:.2f} s)")
+    for k, v in parts.items():
+        name = "platform" if k == "excitation_platform" else k
+        print(f"  {name:20s} {1e3 * v / simulated:7.2f} ms per simulated second ({v:.2f} s)")
+    # Issue 10's "excitation + platform" stage: the excitation (the drive) now comes from the shaker
+    # controller, which also measures its feedback; both count, against the floor's random forces.
+    stage = {"excitation_platform": parts["controller"] + parts["excitation_platform"], "meter": parts["meter"],
+             "estimator": parts["estimator"]}
     other = wall - sum(stage.values())
     print(f"  {'setup + analysis':20s} {other:7.2f} s")
     print(f"real-time factor: {simulated / wall:.1f}x (goal >= 50x)")
     print(f"peak memory (max RSS): {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
-    print("stage floors (benchmarks/floors.py, measured before each run, weighted by the runs' durations):")
+    print("stage floors (benchmarks/floors.py, measured before each run, weighted by the runs' durations); "
+          "excitation_platform = controller + platform:")
     for k, v in stage.items():
         floor = floored.weighted[k] / simulated
         per_s = v / simulated
