@@ -8,7 +8,11 @@ The shaker controller of the bench, a node of its own between ``platform/acceler
 1. streams the drive the program has ready at once: its lead frames, which start the run (the controller
    is the source of the graph's start order, armed last);
 2. feeds every accelerometer block that comes back to the program (``observe``) and streams the drive
-   that has become ready, in blocks of at most ``block_size`` samples cut on the ``block_size`` grid;
+   that has become ready, each release in the fewest blocks of equal size of at most ``block_size``
+   samples and at most the program's lead (its first release) / ``[transport] drive_lead_blocks``: so
+   that many blocks of the loop are in flight at once, and the platform works on one while the controller
+   observes another (a closed-loop program's lead, ``[controller] lead_s``, is shorter than a block
+   at the default block size; an open-loop program's is ``drive_lead_blocks`` blocks);
 3. once every accelerometer sample of the run is observed, reports ``done`` with the program's
    ``accuracy`` and ``schedule`` in its run status.
 
@@ -45,6 +49,8 @@ class _Control:
     program: Program
     pubs: dict[str, Any] = field(default_factory=dict)
     emitted: int = 0
+    max_block: int = 0
+    """Largest drive block [samples], fixed by the first release (the lead frames)."""
 
 
 class ControllerNode(LoopNode):
@@ -108,7 +114,8 @@ class ControllerNode(LoopNode):
                            f"{run.samples} of {run.request.n_total} ([transport] drive_wait_s)")
 
     def _emit(self, run: RunRecord, ctx: _Control) -> None:
-        """Stream the drive the program has ready, cut on the block grid."""
+        """Stream the drive the program has ready: each release in the fewest blocks of equal size of at
+        most ``max_block`` samples (module docstring; the results do not depend on the block boundaries)."""
         t0 = time.perf_counter()
         drive = ctx.program.drive_ready()
         run.stage_s += time.perf_counter() - t0
@@ -116,13 +123,15 @@ class ControllerNode(LoopNode):
         if ctx.emitted + drive.shape[1] > n_total:
             raise ValueError(f"the program drove {ctx.emitted + drive.shape[1]} samples of a run of {n_total}")
         pub = ctx.pubs["drive"]
-        i = 0
-        while i < drive.shape[1]:
-            a = ctx.emitted
-            n = min(drive.shape[1] - i, (a // block + 1) * block - a)
-            pub.put(np.ascontiguousarray(drive[:, i:i + n]), meta={"last": True} if a + n == n_total else None)
+        m = drive.shape[1]
+        if not ctx.max_block and m:
+            ctx.max_block = max(1, min(block, -(-m // self.node.params.drive_lead_blocks)))
+        parts = -(-m // max(ctx.max_block, 1))
+        for k in range(parts):
+            i, j = k * m // parts, (k + 1) * m // parts
+            a, n = ctx.emitted, j - i
+            pub.put(np.ascontiguousarray(drive[:, i:j]), meta={"last": True} if a + n == n_total else None)
             ctx.emitted += n
-            i += n
             run.extra["blocks"] += 1
         run.extra["published"] = {name: p.samples for name, p in ctx.pubs.items()}
 

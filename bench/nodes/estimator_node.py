@@ -3,11 +3,13 @@
 Subscribes to its inputs in the dataflow graph: ``platform/accelerometers``, ``meter/sensors``,
 ``meter/drive`` and ``meter/phase`` (every block validated for channels and sample rate by its
 subscriber). Per run it keeps the blocks of each
-stream by first sample until every part of a sample range ``[a, a + n)`` is there: the accelerometers,
-the sensors, and with the drive on the drive and the Delta-phi outputs of that range (indices
-``ceil(a / d) .. ceil((a + n) / d) - 1`` of the phase stream, ``d`` = output decimation). Then it calls
-``EstimatorStage.process`` with the arrays of that range, so the result does not depend on how the
-streams' blocks interleave.
+stream in arrival order until every part of the next range ``[a, b)`` of the ``block_size`` grid (``b``
+the next multiple of ``block_size``, or the run's end) is there: the accelerometers, the sensors, and
+with the drive on the drive and the Delta-phi outputs of that range (indices ``ceil(a / d) ..
+ceil(b / d) - 1`` of the phase stream, ``d`` = output decimation). Then it calls
+``EstimatorStage.process`` with the arrays of that range, so the result depends neither on how the
+streams' blocks interleave nor on how each stream is cut into blocks (the accelerometers come in the
+controller's loop blocks, the meter's streams in ``block_size`` blocks).
 
 Every :data:`PSD_EVERY_AVERAGES` Welch averages (and at the end) it publishes the diagonal of the partial
 cross-spectral matrix on ``estimator/psd`` (a block whose sample axis is frequency: column ``b`` is at
@@ -19,8 +21,8 @@ run the periodic FRF as a second block on the same queryable with ``"part": "frf
 (:mod:`bench.nodes.frf_codec`); in a Table 2 multi-sine run the casing accelerations' line amplitudes
 with ``"part": "lines"`` (:mod:`bench.nodes.lines_codec`).
 
-Nothing is mixed up silently: a gap, a block that does not fit the run, differing block boundaries
-between streams or more samples than the run has end the run with an error naming the stream.
+Nothing is mixed up silently: a gap, a block that does not follow the stream's previous one or does
+not fit the run, or more samples than the run has end the run with an error naming the stream.
 """
 
 from __future__ import annotations
@@ -86,9 +88,12 @@ class EstimatorRun:
         self.n_total = req.n_total
         self.d = rates.output_decimation
         self.next = 0
+        self.block_size = req.setup.block_size
         self.inputs = GRAPH.inputs("estimator", self.drive_on)
-        # Full-rate inputs are held by first sample until every one has its block of a sample range.
-        self.pending: dict[str, dict[int, Block]] = {s.path: {} for s in self.inputs if s.rate is Rate.FULL}
+        # Full-rate inputs are held from sample ``next`` on, in arrival order, until every one reaches the
+        # end of the grid range being filled; ``ends`` is each one's end sample so far.
+        self.pending: dict[str, list[np.ndarray]] = {s.path: [] for s in self.inputs if s.rate is Rate.FULL}
+        self.ends: dict[str, int] = {path: 0 for path in self.pending}
         self.phase_parts: list[np.ndarray] = []
         self.phase_start = 0  # phase index of the first held output
         self.phase_next = 0  # phase index the next phase block must start at
@@ -113,10 +118,11 @@ class EstimatorRun:
             self.phase_next = block.end_sample
             end, n_end = block.end_sample, _ceil_div(self.n_total, self.d)
         else:
-            held = self.pending[layout.path]
-            if block.first_sample < self.next or block.first_sample in held:
-                raise RunFault(f"estimator: {layout.path} repeats samples from {block.first_sample}")
-            held[block.first_sample] = block
+            if block.first_sample != self.ends[layout.path]:
+                raise RunFault(f"estimator: {layout.path} block starts at sample {block.first_sample}, "
+                               f"expected {self.ends[layout.path]}")
+            self.pending[layout.path].append(block.data)
+            self.ends[layout.path] = block.end_sample
             end, n_end = block.end_sample, self.n_total
         if end > n_end or last != (end == n_end):
             raise RunFault(f"estimator: {layout.path} block ending at {end} ({'' if last else 'not '}flagged last) "
@@ -137,34 +143,37 @@ class EstimatorRun:
         self.phase_start = k1
         return self.d * (k0 + np.arange(need, dtype=np.int64)), data[:need]
 
+    def _take(self, path: str, n: int) -> np.ndarray:
+        """The first ``n`` held samples of ``path`` (removed from what is held)."""
+        parts = self.pending[path]
+        data = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+        rest = data[:, n:]
+        self.pending[path] = [rest] if rest.shape[1] else []
+        return np.ascontiguousarray(data[:, :n])
+
     def advance(self, run: RunRecord) -> bool:
-        """Process every complete sample range; returns whether something was processed."""
+        """Process every complete range of the grid; returns whether something was processed."""
         progressed = False
         while self.next < self.n_total:
             a = self.next
-            held = {path: blocks.get(a) for path, blocks in self.pending.items()}
-            if any(b is None for b in held.values()):
+            b = min(self.n_total, (a // self.block_size + 1) * self.block_size)
+            if any(end < b for end in self.ends.values()):
                 break
-            acc, sen, drv = held[ACCELEROMETERS], held[SENSORS], held.get(DRIVE)
-            n = acc.n_samples
-            for path, b in held.items():
-                if b.n_samples != n:
-                    raise RunFault(f"estimator: block boundaries differ at sample {a}: {ACCELEROMETERS} "
-                                   f"has {n} samples, {path} {b.n_samples}")
             phase = None
             if self.drive_on:
-                phase = self._take_phase(_ceil_div(a, self.d), _ceil_div(a + n, self.d))
+                phase = self._take_phase(_ceil_div(a, self.d), _ceil_div(b, self.d))
                 if phase is None:
                     break
-            for blocks in self.pending.values():
-                blocks.pop(a, None)
+            n = b - a
+            acc, sen = self._take(ACCELEROMETERS, n), self._take(SENSORS, n)
+            drv = self._take(DRIVE, n) if DRIVE in self.pending else None
             t0 = time.perf_counter()
             if drv is None:
-                self.stage.process(a, acc.data, sen.data[0], sen.data[1])
+                self.stage.process(a, acc, sen[0], sen[1])
             else:
-                self.stage.process(a, acc.data, sen.data[0], sen.data[1], phase[0], phase[1], drv.data[1])
+                self.stage.process(a, acc, sen[0], sen[1], phase[0], phase[1], drv[1])
             run.stage_s += time.perf_counter() - t0
-            self.next = a + n
+            self.next = b
             progressed = True
         return progressed
 

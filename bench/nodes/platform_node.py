@@ -4,7 +4,7 @@ accelerometers out.
 Per run (``cmd/start_run``, see :mod:`bench.nodes.common`) it builds the platform stage
 (``bench.runs.setup.make_platform_stage``) and waits for its input in the dataflow graph,
 ``controller/drive`` (six coil current commands [A] at fs). Each drive block goes through the platform,
-and the node publishes one block on each of its output streams:
+and the node publishes on its output streams:
 
 * ``platform/casing``: a0 at the meter origin, physical [m/s^2, rad/s^2] (the meter's input);
 * ``platform/accelerometers``: the six leg accelerometers as the DAQ reads them [m/s^2] (to the
@@ -12,9 +12,12 @@ and the node publishes one block on each of its output streams:
 
 It never invents drive: it waits for it on its main thread (:mod:`bench.nodes.loop_node`), with the
 abort and stop checks; a run whose drive stops for ``[transport] drive_wait_s`` fails naming the stream.
-With ``--realtime`` block ``[a, a + n)`` is published at ``(a + n) / fs`` after the first drive block,
-when real hardware would have it. The last block of a run carries ``"last": true``; then the node
-flushes (the router holds every block) and reports ``done`` with its counters and stage time.
+The accelerometers go out with every drive block (the controller's feedback loop waits for them); the
+casing motion, which no loop waits for, is gathered into blocks on the ``block_size`` grid (one per
+``block_size`` samples, the last one what is left), so the meter and the streams after it carry as few
+blocks as an open-loop run's whatever the controller's lead. With ``--realtime`` block ``[a, a + n)``
+is published at ``(a + n) / fs`` after the first drive block, when real hardware would have it. The
+last block of a run carries ``"last": true``; then the node flushes (the router holds every block) and reports ``done`` with its counters and stage time.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from bench.nodes.common import Bus, RunRecord, RunRequest
 from bench.nodes.graph import GRAPH, StreamRates
@@ -41,6 +46,8 @@ class _Streaming:
     stage: PlatformStage
     pubs: dict[str, Any] = field(default_factory=dict)
     t_start: float | None = None
+    casing: list[Any] = field(default_factory=list)
+    """Casing samples of the current ``block_size`` grid block, not yet published."""
 
 
 class PlatformNode(LoopNode):
@@ -75,6 +82,27 @@ class PlatformNode(LoopNode):
             self.fail(run, f"platform: no drive on {self.source.path} for {idle_s:.0f} s at sample {run.samples} "
                            f"of {run.request.n_total} ([transport] drive_wait_s)")
 
+    def _put_casing(self, run: RunRecord, ctx: _Streaming, block: Block, casing: np.ndarray) -> None:
+        """Publish the casing motion held so far plus ``casing`` (the samples of ``block``) in blocks
+        that end on the ``block_size`` grid (or at the run's end); hold the rest."""
+        grid, n_total = run.request.setup.block_size, run.request.n_total
+        a = block.end_sample - sum(c.shape[1] for c in ctx.casing) - casing.shape[1]
+        end = block.end_sample
+        cut = min(n_total, (a // grid + 1) * grid)
+        if end < cut:  # a copy: the stage may reuse its output arrays on the next block
+            ctx.casing.append(np.array(casing, dtype=np.float64))
+            return
+        held, ctx.casing = [*ctx.casing, casing], []
+        data = held[0] if len(held) == 1 else np.concatenate(held, axis=1)
+        while a < end:
+            cut = min(n_total, (a // grid + 1) * grid)
+            if cut > end:
+                ctx.casing.append(np.array(data, dtype=np.float64))
+                return
+            piece, data = data[:, :cut - a], data[:, cut - a:]
+            ctx.pubs["casing"].put(np.ascontiguousarray(piece), meta={"last": True} if cut == n_total else None)
+            a = cut
+
     def take(self, run: RunRecord, ctx: _Streaming, block: Block) -> None:
         if not self.check_order(run, block, run.samples):
             return
@@ -95,8 +123,8 @@ class PlatformNode(LoopNode):
                 return
         flag = {"last": True} if last else None
         t0 = time.perf_counter()
-        ctx.pubs["casing"].put(out.casing_acceleration, meta=flag)
         ctx.pubs["accelerometers"].put(out.leg_acceleration_measured, meta=flag)
+        self._put_casing(run, ctx, block, out.casing_acceleration)
         run.extra["longest_put_s"] = max(run.extra["longest_put_s"], time.perf_counter() - t0)
         run.samples = block.end_sample
         run.extra["blocks"] += 1
