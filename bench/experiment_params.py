@@ -330,7 +330,12 @@ class ExperimentsParams:
     duration_s: float = param(
         60.0, "s", "Length of each run (Section 4.1: 60 s datasets); `bench reproduce --duration` overrides it."
     )
-    block_size: int = param(2400, "-", "Samples per block through the chain; results do not depend on it (a test).")
+    block_size: int = param(
+        24000, "-",
+        "Samples per block through the chain (1 s: the node processes' cost is per block); results do not depend "
+        "on it (a test). The controller's feedback loop (controller/drive, platform/accelerometers) runs in "
+        "smaller blocks when its lead ([controller] lead_s) is shorter than [transport] drive_lead_blocks blocks.",
+    )
     discard_s: float = param(
         3.0, "s",
         "Start-up transient left out of every analysis (platform from rest, tube modes ring for "

@@ -183,6 +183,8 @@ def main() -> None:
     ap.add_argument("--memory-runs", default="60,600", help="run lengths of the memory measurement [s] ('' skips)")
     ap.add_argument("--block-size", type=int, default=None, help="[experiments] block_size (default: config)")
     args = ap.parse_args()
+    print(f"load average at start {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores; the machine's other load "
+          f"shows in every wall time, less in CPU times)", flush=True)
     global BLOCK_SIZE
     BLOCK_SIZE = args.block_size
     campaign_comparison(args.duration)
@@ -190,6 +192,7 @@ def main() -> None:
         tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
     if args.memory_runs:
         memory([float(x) for x in args.memory_runs.split(",")])
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ graph's start order (consumers first, the source last). The request is one JSON 
     {"run_id": "table2_1-3f2a9c01",          # any short string; every block of the run carries it
      "config_toml": "...",                   # the effective config as TOML (bench.config.dumps)
      "spec": {"name": ..., "kind": ..., ...},  # a RunSpec (bench.runs.setup), arrays as lists
-     "duration_s": 2.5, "block_size": 2400}
+     "duration_s": 2.5, "block_size": 24000}
 
 Each node rebuilds the library objects from it, so every node (and the in-process run, which runs the
 same node code on the in-memory bus) computes with exactly the same objects. Every node answers

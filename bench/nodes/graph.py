@@ -240,14 +240,16 @@ GRAPH = Graph(
         Stream("controller", "drive", COIL_CHANNELS, ("A",) * 6, Rate.FULL,
                "the six voice-coil current commands i_cmd, the platform's only input; the controller streams "
                "them ahead of the accelerometer samples it has observed",
-               consumers=("platform",), rerun=((bp.COIL_DRIVE, 0, 6),), block="at most block_size"),
+               consumers=("platform",), rerun=((bp.COIL_DRIVE, 0, 6),),
+               block="at most block_size, and at most the program's lead / `[transport] drive_lead_blocks` "
+                     "(closed loop: 0.25 s / 2)"),
         Stream("platform", "casing", CASING_AXES, CASING_UNITS, Rate.FULL,
                "casing motion a0 at the meter origin, physical: the meter's input",
                consumers=("meter",), rerun=((bp.CASING_LINEAR, 0, 3), (bp.CASING_ANGULAR, 3, 6))),
         Stream("platform", "accelerometers", LEG_CHANNELS, ("m/s^2",) * 6, Rate.FULL,
                "the six leg accelerometers (leg-axial) as the DAQ reads them: noise, 24-bit quantisation, "
                "clipping; the controller observes them (a feedback edge)", consumers=("estimator", "controller"),
-               feedback=("controller",), rerun=((bp.LEG_ACCELEROMETERS, 0, 6),)),
+               feedback=("controller",), rerun=((bp.LEG_ACCELEROMETERS, 0, 6),), block="those of controller/drive"),
         Stream("meter", "sensors", ("s1", "s2"), ("m", "m"), Rate.FULL,
                "pick-off sensor signals as measured (as-built gains, crosstalk, noise)",
                consumers=("estimator",), rerun=((bp.SENSORS, 0, 2),)),

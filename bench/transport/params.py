@@ -89,7 +89,7 @@ class TransportParams:
         "Largest message a session takes (zenoh's transport/link/rx/max_message_size, on every node, tool "
         "and the router) and largest block a subscriber accepts (else rejected as too_large). The "
         "estimator's result block is ~9.4 MB at the defaults (36 channel pairs x 2 x 16 385 bins x 8 bytes); "
-        "a data block of 12 channels x 2400 samples is 230 kB.",
+        "a data block of 12 channels x 24 000 samples is 2.3 MB.",
     )
     max_channels: int = param(64, "-", "Most channels a block may have (else rejected as channel_count).")
     heartbeat_s: float = param(
@@ -212,7 +212,9 @@ class TransportParams:
     drive_lead_blocks: int = param(
         2, "-",
         "Controller node: blocks of drive an open-loop program streams ahead of the accelerometer samples it has "
-        "observed (its output buffer; the first ones are the run's lead frames).",
+        "observed (its output buffer; the first ones are the run's lead frames); a closed-loop program's drive "
+        "goes in blocks of at most its lead / this, so that this many blocks of the loop are in flight and the "
+        "platform computes one while the controller observes another.",
     )
     drive_wait_s: float = param(
         30.0, "s",

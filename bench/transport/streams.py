@@ -184,7 +184,7 @@ class MonitorCopy:
             return
         first = (-first_sample) % d
         if first < data.shape[1]:
-            kept = data[:, first::d]
+            kept = data[:, first::d].copy()  # held across blocks: the producer may reuse its array
             self._held.append(kept)
             self._n_held += kept.shape[1]
         if meta:

@@ -39,7 +39,8 @@ LONG_S = 30.0  # a run that a fault must cut short (realtime: it would last 30 s
 def rt_bench():
     # Table 2 open loop: these tests are about the transport's faults; their run lengths and block
     # counts are the config's (the controlled runs are tested in test_nodes.py and tests/bench/runs).
-    cfg = short_cfg(experiments={"table2": {"excitation": "multisine"}})
+    # Blocks of 0.1 s: a short run has tens of them, so a stall or a gap falls in the middle of a run.
+    cfg = short_cfg(experiments={"table2": {"excitation": "multisine"}, "block_size": 2400})
     setup = lab_setup(cfg)
     # identities=False: the gap test injects the platform stream itself
     with NodeExecutor(cfg, f"tf{uuid.uuid4().hex[:6]}", realtime=True, identities=False) as ex:
@@ -112,7 +113,7 @@ def test_observer_stalled_for_1_6_s_loses_blocks_but_the_run_is_unharmed(rt_benc
     # stalls is dropped for it (a gap it reports when later blocks come). The nodes' data path does not
     # notice, and the observer does not lose its link (10 s lease).
     before = {n: get_status(ex.session, ex.bench, n, timeout_s=HANG_S)["subscribers"] for n in ("meter", "estimator")}
-    n_blocks = int(round(run_setup(setup, runs["table2_2"]).duration_s * setup.fs_hz)) // setup.block_size
+    n_blocks = -(-int(round(run_setup(setup, runs["table2_2"]).duration_s * setup.fs_hz)) // setup.block_size)
     with slow_subscriber(ex, got, stall_at=3, stall_s=1.6) as sub:
         result = ex(setup, runs["table2_2"])
         deadline = time.monotonic() + HANG_S
