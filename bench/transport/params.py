@@ -83,7 +83,13 @@ class TransportParams:
         "consumer that paused 0.4 s), the producer was not slowed down, and when it exited right after its "
         "last put only 27-53 of the 300 blocks arrived, without any gap to show it. Off: all 300, every run.",
     )
-    subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
+    subscriber_capacity: int = param(
+        8, "-",
+        "Blocks buffered between zenoh and a subscriber's drain thread: with 1 s blocks ([experiments] "
+        "block_size), 8 s of a stream a consumer may lag behind its producer; memory is this times the block "
+        "(64 blocks of 1 s let the estimator hold a minute of accelerometer samples while the meter caught up: "
+        "its peak memory grew with the run's length).",
+    )
     max_block_bytes: int = param(
         16 * 2**20, "bytes",
         "Largest message a session takes (zenoh's transport/link/rx/max_message_size, on every node, tool "
