@@ -36,11 +36,15 @@ class ChannelStats:
     hi: float = -math.inf
 
     def add(self, x: np.ndarray) -> None:
-        self.n += x.size
-        self.total += float(x.sum())
-        self.total_sq += float(np.dot(x, x))
-        self.lo = min(self.lo, float(x.min()))
-        self.hi = max(self.hi, float(x.max()))
+        self.add_sums(x.size, float(x.sum()), float(np.dot(x, x)), float(x.min()), float(x.max()))
+
+    def add_sums(self, n: int, total: float, total_sq: float, lo: float, hi: float) -> None:
+        """Add the count, sum, sum of squares and extremes of some samples."""
+        self.n += n
+        self.total += total
+        self.total_sq += total_sq
+        self.lo = min(self.lo, lo)
+        self.hi = max(self.hi, hi)
 
     @property
     def mean(self) -> float:
@@ -63,12 +67,22 @@ class KeyStats:
     fs_hz: float = math.nan
     channels: dict[str, ChannelStats] = field(default_factory=dict)
 
-    def add(self, block: Block) -> None:
+    def add(self, block: Block, sums: tuple[list[float], ...] | None = None) -> None:
+        """Add ``block``; ``sums`` (:func:`block_sums`) when already computed for it."""
         self.blocks += 1
         self.samples += block.n_samples
         self.fs_hz = block.fs_hz
-        for name, unit, row in zip(block.channels, block.units, block.data, strict=True):
-            self.channels.setdefault(name, ChannelStats(unit)).add(row)
+        total, total_sq, lo, hi = block_sums(block.data) if sums is None else sums
+        for k, (name, unit) in enumerate(zip(block.channels, block.units, strict=True)):
+            self.channels.setdefault(name, ChannelStats(unit)).add_sums(block.n_samples, total[k], total_sq[k],
+                                                                      lo[k], hi[k])
+
+
+def block_sums(data: np.ndarray) -> tuple[list[float], ...]:
+    """Per channel (row) of ``data``: sum, sum of squares, minimum, maximum; four array operations for the
+    whole block (an observer's cost is per block: a monitor-rate tap takes every block of the bench)."""
+    return (data.sum(axis=1).tolist(), np.einsum("ij,ij->i", data, data).tolist(), data.min(axis=1).tolist(),
+            data.max(axis=1).tolist())
 
 
 @dataclass
@@ -165,8 +179,9 @@ def tap(
         with lock:
             if done.is_set():
                 return
-            interval.setdefault(block.key, KeyStats()).add(block)
-            total.setdefault(block.key, KeyStats()).add(block)
+            sums = block_sums(block.data)
+            interval.setdefault(block.key, KeyStats()).add(block, sums)
+            total.setdefault(block.key, KeyStats()).add(block, sums)
             accepted += 1
             if max_blocks is not None and accepted >= max_blocks:
                 done.set()

@@ -38,7 +38,7 @@ class MeterNode(RunNode):
         self.source = source
         self.sub = node.subscriber(source.node, source.name, expected_channels=list(source.channels),
                                    expected_fs=rates.of(source), on_block=self._on_block, on_gap=self._on_gap,
-                                   accept=self.belongs)
+                                   accept=self.belongs, capacity=node.params.grid_subscriber_capacity)
 
     def arm(self, req: RunRequest) -> tuple[RunRecord, dict[str, Any]]:
         self._close()

@@ -21,11 +21,11 @@ _SECONDS = (
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
     "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s", "heartbeat_s", "hung_after_s",
-    "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s",
+    "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s", "monitor_interval_s",
 )
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
-           "block_wait_before_close_us", "subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
+           "block_wait_before_close_us", "subscriber_capacity", "grid_subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
            "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks")
 
 
@@ -83,12 +83,12 @@ class TransportParams:
         "consumer that paused 0.4 s), the producer was not slowed down, and when it exited right after its "
         "last put only 27-53 of the 300 blocks arrived, without any gap to show it. Off: all 300, every run.",
     )
-    subscriber_capacity: int = param(
+    subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
+    grid_subscriber_capacity: int = param(
         8, "-",
-        "Blocks buffered between zenoh and a subscriber's drain thread: with 1 s blocks ([experiments] "
-        "block_size), 8 s of a stream a consumer may lag behind its producer; memory is this times the block "
-        "(64 blocks of 1 s let the estimator hold a minute of accelerometer samples while the meter caught up: "
-        "its peak memory grew with the run's length).",
+        "The same for the streams cut on the block_size grid (the meter's input and outputs): 8 s a consumer "
+        "may lag behind at 1 s blocks. With 64, the estimator held a minute of accelerometer samples while the "
+        "meter caught up, and its peak memory grew with the run's length.",
     )
     max_block_bytes: int = param(
         16 * 2**20, "bytes",
@@ -133,6 +133,13 @@ class TransportParams:
         500, "-",
         "Samples per block of a monitor-rate copy (500 = 1 s at 500 Hz): an observer's cost is per block, so "
         "the copy gathers the kept samples of several data blocks (a block flagged last is sent at once).",
+    )
+    monitor_interval_s: float = param(
+        0.2, "s",
+        "A monitor-rate copy sends a block at most this often (wall clock) while it holds fewer than 20 x "
+        "monitor_block_samples: a bench running 25x faster than real time would otherwise send 25 blocks per "
+        "second per stream, and every observer pays per block (the decoding, its statistics); in real time it "
+        "changes nothing.",
     )
     max_run_s: float = param(
         86400.0, "s", "Longest run a node accepts in start_run (a day: longer site replays go in several runs)."

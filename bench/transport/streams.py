@@ -137,9 +137,11 @@ class MonitorCopy:
     stream of its own (key :func:`bench.transport.keys.monitor_of`, rate fs / decimation, its own
     ``seq``), put with congestion control DROP and priority DATA_LOW: it never waits.
 
-    Kept samples are sent in blocks of ``batch`` samples (an observer's cost is per block), and at once
-    for a block flagged ``last`` or on :meth:`close`; with ``decimation`` 1 (a spectrum) every block is
-    copied whole as it comes. At most ``batch`` samples per channel are held.
+    Kept samples are sent in blocks of at least ``batch`` samples (an observer's cost is per block), at
+    most one per ``interval_s`` of wall clock until ``MAX_BATCHES`` x ``batch`` are held (a bench faster
+    than real time sends fewer, longer blocks), and at once for a block flagged ``last`` or on
+    :meth:`close`; with ``decimation`` 1 (a spectrum) every block is copied whole as it comes. At most
+    ``MAX_BATCHES`` x ``batch`` samples per channel (plus one block's) are held.
 
     Parameters
     ----------
@@ -153,16 +155,23 @@ class MonitorCopy:
         Keep every ``decimation``-th sample (1: every block whole, e.g. a spectrum).
     batch : int
         Samples per monitor block (``[transport] monitor_block_samples``).
+    interval_s : float
+        Shortest wall-clock time between two monitor blocks [s] (``[transport] monitor_interval_s``).
     """
+
+    MAX_BATCHES = 20
+    """A copy sends what it holds once it holds this many batches, however soon after the last block."""
 
     def __init__(self, session: zenoh.Session, key: str, channels: Sequence[str], units: Sequence[str],
                  fs_hz: float, decimation: int, batch: int, *, meta: Mapping[str, Any] | None = None,
-                 first_sample: int = 0, producer: str = ""):
+                 first_sample: int = 0, producer: str = "", interval_s: float = TransportParams.monitor_interval_s):
         for name, value in (("decimation", decimation), ("block samples", batch)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"monitor {name} must be an integer >= 1, got {value!r}")
         self.decimation = decimation
         self.batch = batch
+        self.interval_s = float(interval_s)
+        self._last_sent = -np.inf
         self.key = keys.monitor_of(key)
         self._held: list[np.ndarray] = []
         self._n_held = 0
@@ -189,14 +198,19 @@ class MonitorCopy:
             self._n_held += kept.shape[1]
         if meta:
             self._meta = {**(self._meta or {}), **meta}
-        if self._n_held >= self.batch or (meta and meta.get("last") is True):
+        if meta and meta.get("last") is True:
             self.flush()
+        elif self._n_held >= self.batch:
+            now = time.monotonic()
+            if now - self._last_sent >= self.interval_s or self._n_held >= self.MAX_BATCHES * self.batch:
+                self.flush()
 
     def flush(self) -> None:
         """Send the held samples now (one block)."""
         if self._n_held:
             data = self._held[0] if len(self._held) == 1 else np.concatenate(self._held, axis=1)
             self._blocks.put(data, meta=self._meta)
+            self._last_sent = time.monotonic()
         self._held, self._n_held, self._meta = [], 0, None
 
     def close(self) -> None:
@@ -261,7 +275,8 @@ class StreamPublisher(BlockPublisher):
             producer = str(session.zid())
             batch = self.params.monitor_block_samples if monitor_block_samples is None else monitor_block_samples
             copy = MonitorCopy(monitor if monitor is not None else session, str(key), channels, units, fs_hz,
-                               decimation, batch, meta=meta, first_sample=first_sample, producer=producer)
+                               decimation, batch, meta=meta, first_sample=first_sample, producer=producer,
+                               interval_s=self.params.monitor_interval_s)
             super().__init__(key, channels, units, fs_hz, full, meta=meta, first_sample=first_sample,
                              producer=producer)
         except BaseException:
