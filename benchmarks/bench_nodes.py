@@ -4,8 +4,8 @@ Prints:
 
 * the wall time of the default campaign's runs in process and through the nodes (router + three nodes
   on loopback, started once; the runs alternate between the two paths so the machine's drifting load
-  affects both alike), their ratio (goal: the nodes add <= 25 %), simulated time / wall time, and the
-  CPU time of each path (all processes);
+  affects both alike), their ratio (goal, issue 10: <= 0.6, the processes overlapping as a pipeline),
+  simulated time / wall time, and the CPU time of each path (every process);
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
   platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
