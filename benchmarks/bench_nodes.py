@@ -4,8 +4,8 @@ Prints:
 
 * the wall time of the default campaign's runs in process and through the nodes (router + three nodes
   on loopback, started once; the runs alternate between the two paths so the machine's drifting load
-  affects both alike), their ratio (goal: the nodes add <= 25 %), simulated time / wall time, and the
-  CPU time of each path (all processes);
+  affects both alike), their ratio (goal, issue 10: <= 0.6, the processes overlapping as a pipeline),
+  simulated time / wall time, and the CPU time of each path (every process);
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
   platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
@@ -183,6 +183,8 @@ def main() -> None:
     ap.add_argument("--memory-runs", default="60,600", help="run lengths of the memory measurement [s] ('' skips)")
     ap.add_argument("--block-size", type=int, default=None, help="[experiments] block_size (default: config)")
     args = ap.parse_args()
+    print(f"load average at start {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores; the machine's other load "
+          f"shows in every wall time, less in CPU times)", flush=True)
     global BLOCK_SIZE
     BLOCK_SIZE = args.block_size
     campaign_comparison(args.duration)
@@ -190,6 +192,7 @@ def main() -> None:
         tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
     if args.memory_runs:
         memory([float(x) for x in args.memory_runs.split(",")])
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
