@@ -10,7 +10,8 @@ Then, in the same process, each stage's *floor* (``benchmarks/floors.py``: the k
 one library call each per simulated second, on the stage's own sizes) and the ratio stage / floor
 (goal <= 1.3x), and the first-run cost of the compiled kernel (numba) in a fresh cache directory.
 
-Run: ``python benchmarks/campaign.py [--duration SECONDS]`` (default: the config's 60 s runs).
+Run: ``python benchmarks/campaign.py [--duration SECONDS] [--block-size N] [--config FILE]`` (default: the
+config's 60 s runs).
 """
 
 from __future__ import annotations
@@ -114,8 +115,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=None, help="seconds per run (default: config)")
     ap.add_argument("--block-size", type=int, default=None, help="samples per block (default: config)")
+    ap.add_argument("--config", default=None, help="a TOML file over the defaults (e.g. another campaign's shape)")
     args = ap.parse_args()
-    cfg = load_config()
+    cfg = load_config(args.config)
     setup = lab_setup(cfg, args.duration, args.block_size)
     cpu0 = time.process_time()
     with InProcessExecutor(cfg) as ex:
