@@ -23,8 +23,7 @@ instead, with the same pre-test and the same node interface::
 
     program = random_program(spec, measured_s=60.0, seed=run_seed,
                              coherences=(Coherence("y", "theta_x", 0.6, 45.0),))   # default uncorrelated
-    ctl = RandomController(program, ControllerParams().random, fs_hz, casing_from_legs,
-                           pretest_params=ControllerParams().pretest)
+    ctl = RandomController(program, ControllerParams(), fs_hz, casing_from_legs)  # its own: [controller.random]
 
 ``ctl.n_total`` is the run's length [samples] and ``ctl.schedule`` where its segments begin (pre-test,
 ramp, control, measurement, end; the measurement segment is what an estimator analyses). The drive runs

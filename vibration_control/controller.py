@@ -132,6 +132,21 @@ class ControllerParams:
             raise ValueError(f"min_snr_db must be a finite number, got {v!r}")
 
 
+def checked_legs(legs: np.ndarray, open_samples: int) -> np.ndarray:
+    """The leg accelerometer samples ``legs`` (6, n) [m/s^2] as floats, after the checks either mode's
+    ``observe`` makes: the shape, finite values, and no more samples than the ``open_samples`` drive
+    samples released and not yet observed (ValueError naming which)."""
+    x = np.asarray(legs, dtype=float)
+    if x.ndim != 2 or x.shape[0] != N_CHANNELS:
+        raise ValueError(f"legs must have shape (6, n), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("legs contain NaN or inf")
+    if x.shape[1] > open_samples:
+        raise ValueError(f"observe got {x.shape[1]} samples but only {open_samples} "
+                         f"drive samples were released and not yet observed")
+    return x
+
+
 @dataclass(frozen=True)
 class Schedule:
     """Where a run's segments begin [samples from the run's first drive sample].
@@ -423,14 +438,7 @@ class Controller:
         (again on every call after an abort)."""
         if self.aborted is not None:
             raise ControlAbort(str(self.aborted))
-        x = np.asarray(legs, dtype=float)
-        if x.ndim != 2 or x.shape[0] != N_CHANNELS:
-            raise ValueError(f"legs must have shape (6, n), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("legs contain NaN or inf")
-        if x.shape[1] > self._released - self._observed:
-            raise ValueError(f"observe got {x.shape[1]} samples but only {self._released - self._observed} "
-                             f"drive samples were released and not yet observed")
+        x = checked_legs(legs, self._released - self._observed)
         try:
             self._observe_casing(self._r @ x)
         except ControlAbort as exc:

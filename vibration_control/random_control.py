@@ -64,9 +64,8 @@ import numpy as np
 
 from estimator.welch import WelchEstimator, WelchParams
 from vibration_control.bands import Bands
-from vibration_control.controller import ControlAbort, ControlAccuracy, Schedule
-from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams, PretestResult
-from vibration_control.random_params import RandomControllerParams
+from vibration_control.controller import ControlAbort, ControlAccuracy, ControllerParams, Schedule, checked_legs
+from vibration_control.pretest import N_CHANNELS, Pretest, PretestResult
 from vibration_control.random_target import RandomProgram
 from vibration_control.randomisation import FrameRandomiser, project_psd, psd_factor
 from vibration_control.spec import DIRECTIONS, LineGrid
@@ -178,7 +177,10 @@ class RandomController:
     ----------
     program : RandomProgram
         What to reach (:func:`vibration_control.random_program`).
-    params : RandomControllerParams
+    params : ControllerParams
+        The controller's settings: the timing, ramp and abort checks both modes share (``lead_s``,
+        ``settle_s``, ``quiet_s``, ``ramp_db``, ``updates_per_level``, ``min_snr_db``), the pre-test
+        (``pretest``) and this mode's own (``random``).
     fs_hz : float
         Sample rate of drive and accelerometers [Hz].
     casing_from_legs : ndarray, shape (6, 6)
@@ -186,19 +188,18 @@ class RandomController:
     pretest : PretestResult, optional
         A pre-test measured earlier on the same set-up (by either mode): the run then starts with its ramp
         at sample 0.
-    pretest_params : PretestParams
-        The pre-test to run when none is given (the multi-sine mode's ``ControllerParams.pretest``).
     """
 
-    def __init__(self, program: RandomProgram, params: RandomControllerParams, fs_hz: float,
-                 casing_from_legs: np.ndarray, pretest: PretestResult | None = None,
-                 pretest_params: PretestParams | None = None) -> None:
+    def __init__(self, program: RandomProgram, params: ControllerParams, fs_hz: float,
+                 casing_from_legs: np.ndarray, pretest: PretestResult | None = None) -> None:
         if not isinstance(program, RandomProgram):
             raise ValueError(f"program must be a RandomProgram, got {type(program).__name__}")
         r = np.asarray(casing_from_legs, dtype=float)
         if r.shape != (N_CHANNELS, N_CHANNELS) or not np.all(np.isfinite(r)):
             raise ValueError(f"casing_from_legs must be a finite 6x6 matrix, got shape {r.shape}")
-        n, n_e = (_even_samples(name, getattr(params, name), fs_hz) for name in ("frame_s", "segment_s"))
+        if not isinstance(params, ControllerParams):
+            raise ValueError(f"params must be a ControllerParams, got {type(params).__name__}")
+        n, n_e = (_even_samples(name, getattr(params.random, name), fs_hz) for name in ("frame_s", "segment_s"))
         self.program, self.params, self.fs_hz = program, params, float(fs_hz)
         self._r = r
         self._n, self._hop = n, n // 2
@@ -216,8 +217,7 @@ class RandomController:
         self._lead = int(round(params.lead_s * fs_hz))
         self._settle = int(round(params.settle_s * fs_hz))
         if pretest is None:
-            pre_params = PretestParams() if pretest_params is None else pretest_params
-            self._pre = Pretest(pre_params, fs_hz, float(min(f[0], f_d[0])), float(max(f[-1], f_d[-1])))
+            self._pre = Pretest(params.pretest, fs_hz, float(min(f[0], f_d[0])), float(max(f[-1], f_d[-1])))
             self._n_pre, self._n_pre_period = self._pre.n_samples, self._pre.period_samples
         else:
             if not isinstance(pretest, PretestResult):
@@ -263,13 +263,13 @@ class RandomController:
     def _build_timeline(self) -> None:
         p, hop, lead, settle = self.params, self._hop, self._lead, self._settle
         n_e, hop_e = self._ne, self._hope
-        k_u = p.averages_per_update
+        k_u = p.random.averages_per_update
         s0 = self._n_pre + max(lead, int(round(p.quiet_s * self.fs_hz))) if self._n_pre else 0
         versions: list[_Version] = []
         windows: list[_Window] = []
         j = 0
         control_start = None
-        for db, count in [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.control_updates)]:
+        for db, count in [(db, p.updates_per_level) for db in p.ramp_db] + [(0.0, p.random.control_updates)]:
             if db == 0.0:
                 control_start = s0 + j * hop
             for _ in range(count):
@@ -356,14 +356,7 @@ class RandomController:
         (again on every call after an abort)."""
         if self.aborted is not None:
             raise ControlAbort(str(self.aborted))
-        x = np.asarray(legs, dtype=float)
-        if x.ndim != 2 or x.shape[0] != N_CHANNELS:
-            raise ValueError(f"legs must have shape (6, n), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("legs contain NaN or inf")
-        if x.shape[1] > self._released - self._observed:
-            raise ValueError(f"observe got {x.shape[1]} samples but only {self._released - self._observed} "
-                             f"drive samples were released and not yet observed")
+        x = checked_legs(legs, self._released - self._observed)
         try:
             casing = self._r @ x
             i = 0
@@ -478,7 +471,7 @@ class RandomController:
 
     def _correct(self, y: np.ndarray) -> None:
         """One correction of the request A from the full-level response estimate ``y`` (n_lines, 6, 6)."""
-        gain = max(1.0 / (self.iterations + 1), 1.0 / self.params.memory_updates)
+        gain = max(1.0 / (self.iterations + 1), 1.0 / self.params.random.memory_updates)
         live = self._mask
         d_t = self._target_diag.T  # (n_lines, 6)
         d_y = np.einsum("kii->ki", y).real

@@ -1,5 +1,6 @@
-"""Settings of the MIMO random controller (:mod:`vibration_control.random_control`); its pre-test is the
-multi-sine mode's (``ControllerParams.pretest``)."""
+"""Settings of the MIMO random controller (:mod:`vibration_control.random_control`) that are its own; the
+pre-test, the timing (lead, settling, quiet gap), the level ramp and the abort checks' noise margin are
+the controller's, shared with the multi-sine mode (:class:`vibration_control.ControllerParams`)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from paramdoc import documented, param
 @documented
 @dataclass(frozen=True)
 class RandomControllerParams:
-    """Settings of the closed-loop MIMO random controller (the same for every platform and run)."""
+    """The random mode's own settings (the same for every platform and run), ``[controller.random]``."""
 
     frame_s: float = param(
         8.0, "s", "Frame length T_f of the drive's random frames (drive lines every 1 / T_f); fs * frame_s "
@@ -38,45 +39,17 @@ class RandomControllerParams:
         8, "-", "The correction gain is 1 / (n + 1) at the n-th update (n = 0, 1, ...: the estimates are "
         "averaged), never below 1 / memory_updates (so a slowly changing shaker is still followed).",
     )
-    lead_s: float = param(
-        0.25, "s", "Lead of the drive stream over the accelerometer stream: a new drive SDM starts with the "
-        "first frame that begins this long after the last sample it depends on.",
-    )
-    settle_s: float = param(
-        1.0, "s", "Wait after the last frame of the previous drive SDM has ended before an estimate starts "
-        "(the shaker's transient: a 20 Hz mode with 3 % damping decays by e^-1 in 0.27 s).",
-    )
-    quiet_s: float = param(3.0, "s", "Silence between the pre-test and the first frame (its ring-down).")
-    ramp_db: tuple = param([-12.0, -6.0], "dB", "Levels of the ramp below the full level, in order.")
-    updates_per_level: int = param(1, "-", "Corrections at each ramp level.")
     control_updates: int = param(
         4, "-", "Corrections at the full level before the measured segment (six in all with the ramp: the "
         "correction's own scatter is then that of about 120 averages).",
     )
-    min_snr_db: float = param(
-        10.0, "dB", "A 1/6-octave band is checked against the abort band only where its target at the current "
-        "level lies at least this far above the noise floor measured in the pre-test.",
-    )
 
     def __post_init__(self) -> None:
-        for name in ("frame_s", "segment_s", "lead_s", "settle_s", "quiet_s"):
+        for name in ("frame_s", "segment_s"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        if self.frame_s <= 0 or self.segment_s <= 0:
-            raise ValueError(f"frame_s and segment_s must be positive, got {self.frame_s!r}, {self.segment_s!r}")
-        try:
-            ramp = tuple(float(v) for v in self.ramp_db)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"ramp_db must be a list of numbers, got {self.ramp_db!r}") from exc
-        if any(not np.isfinite(v) or v >= 0 for v in ramp):
-            raise ValueError(f"ramp_db levels must be finite and below 0 dB, got {list(ramp)}")
-        object.__setattr__(self, "ramp_db", ramp)
-        for name, low in (("averages_per_update", 2), ("memory_updates", 1), ("updates_per_level", 1),
-                          ("control_updates", 0)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name, low in (("averages_per_update", 2), ("memory_updates", 1), ("control_updates", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        v = self.min_snr_db
-        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-            raise ValueError(f"min_snr_db must be a finite number, got {v!r}")

@@ -174,8 +174,7 @@ def single_direction_controller(setup: LabSetup, spec: RunSpec) -> RandomControl
     measured_s = (n_e + (k - 1) * (n_e // 2)) / setup.fs_hz
     program = random_program(setup.experiments.single_direction.control, measured_s, spec.seed,
                              controlled=(DIRECTIONS[i],))
-    return RandomController(program, params, setup.fs_hz, CasingReconstructor(setup.platform).matrix,
-                            pretest_params=setup.controller.pretest)
+    return RandomController(program, setup.controller, setup.fs_hz, CasingReconstructor(setup.platform).matrix)
 
 
 def table2_spec(shape: ControlSpec, grid: LineGrid, casing_rms: np.ndarray) -> ControlSpec:

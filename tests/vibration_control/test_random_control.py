@@ -54,7 +54,7 @@ def _band_coherence(ctl, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
 def test_random_run_reaches_a_non_flat_target_sdm(frequency, mass):
     prog = random_program(shaker_spec(), measured_s=100.0, seed=3)
     plant = Plant(scaled_platform(frequency, mass, seed=5), FS)
-    ctl = RandomController(prog, RandomControllerParams(), FS, plant.casing_matrix)
+    ctl = RandomController(prog, ControllerParams(), FS, plant.casing_matrix)
     drive = run_closed_loop(ctl, plant, 1000, record_drive=True)
     assert drive.shape == (6, ctl.n_total)
     acc = ctl.accuracy()
@@ -71,7 +71,7 @@ def test_specified_coherences_and_phases_are_reached():
     coh = (Coherence("y", "theta_x", 0.6, 45.0), Coherence("x", "z", 0.9, -120.0))
     prog = random_program(shaker_spec(), measured_s=100.0, seed=11, coherences=coh)
     plant = Plant(scaled_platform(0.75, 1.25, seed=12), FS)
-    ctl = RandomController(prog, RandomControllerParams(), FS, plant.casing_matrix)
+    ctl = RandomController(prog, ControllerParams(), FS, plant.casing_matrix)
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
     _assert_on_target(acc)
@@ -91,7 +91,7 @@ def test_specified_coherences_and_phases_are_reached():
 def test_a_single_direction_target_leaves_the_other_directions_quiet():
     prog = random_program(shaker_spec(), measured_s=60.0, seed=4, controlled=("y",))
     plant = Plant(scaled_platform(1.25, 0.75, seed=13), FS)
-    ctl = RandomController(prog, RandomControllerParams(), FS, plant.casing_matrix)
+    ctl = RandomController(prog, ControllerParams(), FS, plant.casing_matrix)
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
     assert acc.directions == ("y",) and acc.pairs == ()
@@ -108,12 +108,12 @@ def test_a_single_direction_target_leaves_the_other_directions_quiet():
 def test_an_amplifier_losing_gain_aborts_within_one_control_update():
     prog = random_program(shaker_spec(), measured_s=100.0, seed=21)
     p = scaled_platform(seed=7)
-    params = RandomControllerParams()
+    params = ControllerParams()
     ctl = RandomController(prog, params, FS, Plant(p, FS).casing_matrix)
     s = ctl.schedule
-    hop = int(params.segment_s * FS) // 2  # of the Welch segments
-    window = 2 * hop + (params.averages_per_update - 1) * hop  # one estimate (21 s)
-    fault = s.measurement + 2 * params.averages_per_update * hop + 7 * hop  # inside the third monitor window
+    hop = int(params.random.segment_s * FS) // 2  # of the Welch segments
+    window = 2 * hop + (params.random.averages_per_update - 1) * hop  # one estimate (21 s)
+    fault = s.measurement + 2 * params.random.averages_per_update * hop + 7 * hop  # inside the third monitor window
     # the amplifiers lose 60 % of their gain (-8 dB). One dead coil of six moves no band by more than 3 dB
     # here: the uncorrelated target spreads every direction over all six coils (a multi-sine's lines, with
     # their fixed phases, can cancel)
@@ -123,9 +123,9 @@ def test_an_amplifier_losing_gain_aborts_within_one_control_update():
     assert ABORT.match(str(info.value)), str(info.value)
     assert "(level +0 dB" in str(info.value)
     # stopped at the end of an estimate, less than an estimate's length after the window that held the fault
-    assert fault < ctl.samples_observed <= fault + window + params.averages_per_update * hop
+    assert fault < ctl.samples_observed <= fault + window + params.random.averages_per_update * hop
     assert (ctl.samples_observed - s.measurement - 2 * hop) % hop == 0
-    assert ctl.accuracy().averages == 2 * params.averages_per_update  # the windows before the fault
+    assert ctl.accuracy().averages == 2 * params.random.averages_per_update  # the windows before the fault
     assert ctl.drive_ready().shape == (6, 0)
     with pytest.raises(ControlAbort, match=ABORT):
         ctl.observe(np.zeros((6, 0)))
@@ -135,7 +135,7 @@ def test_an_amplifier_losing_gain_aborts_within_one_control_update():
 def test_an_amplifier_gain_step_crosses_the_abort_band_during_the_ramp():
     prog = random_program(shaker_spec(), measured_s=20.0, seed=4)
     p = scaled_platform(seed=8)
-    ctl = RandomController(prog, RandomControllerParams(), FS, Plant(p, FS).casing_matrix)
+    ctl = RandomController(prog, ControllerParams(), FS, Plant(p, FS).casing_matrix)
     plant = Plant(p, FS, coil_scale=np.full(6, 2.5), fault_sample=ctl.schedule.ramp + 10)  # +8 dB
     with pytest.raises(ControlAbort, match=ABORT) as info:
         run_closed_loop(ctl, plant, 500)
@@ -153,8 +153,8 @@ def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
                       rms_limit=0.4 * full_rms)
     spec = type(base)(x=base.x, y=base.y, z=z, theta_x=base.theta_x, theta_y=base.theta_y, theta_z=base.theta_z)
     plant = Plant(scaled_platform(seed=9), FS)
-    ctl = RandomController(random_program(spec, 20.0, seed=4), RandomControllerParams(), FS, plant.casing_matrix,
-                           pretest_params=PretestParams(line_amplitude=5e-5))  # the pre-test below the limit
+    params = ControllerParams(pretest=PretestParams(line_amplitude=5e-5))  # the pre-test below the limit
+    ctl = RandomController(random_program(spec, 20.0, seed=4), params, FS, plant.casing_matrix)
     with pytest.raises(ControlAbort, match=r"controller: abort: z, RMS [\d.e-]+ beyond the [\d.e-]+ RMS "
                                            r"limit \(at -6 dB\)"):
         run_closed_loop(ctl, plant, 1000)
@@ -163,7 +163,7 @@ def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
 
 def test_drive_is_independent_of_the_observe_block_size():
     prog = random_program(shaker_spec(), measured_s=30.0, seed=2, coherences=(Coherence("y", "z", 0.5),))
-    params = RandomControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
+    params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
     drives = []
     for block in (240, 1000, 24000):
         plant = Plant(scaled_platform(seed=3), FS)
@@ -180,7 +180,7 @@ def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
                        ControllerParams(), FS, Plant(p, FS).casing_matrix)
     run_closed_loop(first, Plant(p, FS), 1000)
     plant = Plant(scaled_platform(1.25, 1.25, seed=14), FS)
-    ctl = RandomController(random_program(shaker_spec(-6.0), 100.0, seed=5), RandomControllerParams(), FS,
+    ctl = RandomController(random_program(shaker_spec(-6.0), 100.0, seed=5), ControllerParams(), FS,
                            plant.casing_matrix, pretest=first.pretest_result)
     assert ctl.schedule.ramp == 0 and ctl.samples_observed == 0
     run_closed_loop(ctl, plant, 1000)
@@ -191,7 +191,7 @@ def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
 
 def test_the_node_interface_refuses_samples_never_driven():
     prog = random_program(shaker_spec(), measured_s=10.0, seed=2)
-    ctl = RandomController(prog, RandomControllerParams(), FS, np.eye(6))
+    ctl = RandomController(prog, ControllerParams(), FS, np.eye(6))
     d = ctl.drive_ready()
     assert d.shape == (6, int(0.25 * FS))
     assert ctl.drive_ready().shape == (6, 0)
@@ -199,7 +199,9 @@ def test_the_node_interface_refuses_samples_never_driven():
         ctl.observe(np.zeros((6, d.shape[1] + 1)))
     assert ctl.accuracy() is None and ctl.accuracy_dict() is None
     with pytest.raises(ValueError, match="even whole number"):
-        RandomController(prog, RandomControllerParams(frame_s=1.0005), FS, np.eye(6))
-    for bad in ({"frame_s": 0.0}, {"averages_per_update": 1}, {"ramp_db": [0.0]}, {"memory_updates": 0}):
+        RandomController(prog, ControllerParams(random=RandomControllerParams(frame_s=1.0005)), FS, np.eye(6))
+    for bad in ({"frame_s": 0.0}, {"averages_per_update": 1}, {"memory_updates": 0}):
         with pytest.raises(ValueError):
             RandomControllerParams(**bad)
+    with pytest.raises(ValueError, match="ramp_db"):  # the ramp is the controller's, shared by both modes
+        ControllerParams(ramp_db=[0.0])

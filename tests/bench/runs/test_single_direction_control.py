@@ -14,9 +14,9 @@ from meter.modal import CASING_AXES
 #: estimate (with six, a line's first estimate scatters by 2 dB and the full first step overshoots), one ramp
 #: level and one correction at full level; 12 s measured.
 QUICK = {"experiments": {"duration_s": 12.0, "single_direction": {"excitation": "controlled"}},
-         "controller": {"pretest": {"line_spacing_hz": 2.0},
-                        "random": {"frame_s": 2.0, "segment_s": 1.0, "averages_per_update": 12, "quiet_s": 0.5,
-                                   "settle_s": 0.5, "ramp_db": [-6.0], "control_updates": 1}}}
+         "controller": {"pretest": {"line_spacing_hz": 2.0}, "quiet_s": 0.5, "settle_s": 0.5, "ramp_db": [-6.0],
+                        "random": {"frame_s": 2.0, "segment_s": 1.0, "averages_per_update": 12,
+                                   "control_updates": 1}}}
 
 
 def test_controlled_single_direction_run_reaches_its_casing_psd_in_its_direction_only():
