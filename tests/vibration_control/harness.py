@@ -6,6 +6,7 @@ Only the tests use ``stewart``; the controller sees the drive it produced and th
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 
@@ -14,6 +15,23 @@ from stewart.backends import make_platform
 from stewart.geometry import jacobian
 from stewart.params import LegParams, PlatformParams
 from vibration_control import ControlSpec, DirectionSpec
+
+
+#: The abort message's form, the same in both modes.
+ABORT = re.compile(r"controller: abort: (x|y|z|theta_x|theta_y|theta_z), 1/6-octave band "
+                   r"[\d.]+-[\d.]+ Hz at [+-]\d+\.\d dB, beyond the \+-6\.0 dB abort limit")
+
+#: (suspension frequency factor, mass factor): nominal and +-25 %, never tuned on
+PLATFORMS = [(1.0, 1.0), (0.75, 1.25), (1.25, 0.75), (1.25, 1.25), (0.75, 0.75)]
+
+
+def assert_on_target(acc) -> None:
+    """Issue 9's control accuracy: every direction within 1 dB RMS and every 1/6-octave band within +-3 dB."""
+    assert acc is not None
+    for i, d in enumerate(acc.directions):
+        assert acc.rms_error_db[i] <= 1.0, (d, acc.as_dict())
+        assert abs(acc.worst_band_db[i]) <= 3.0, (d, acc.as_dict())
+    assert acc.within_tolerance
 
 
 def scaled_platform(frequency: float = 1.0, mass: float = 1.0, seed: int = 4472) -> PlatformParams:

@@ -1,12 +1,19 @@
 """The closed loop on the virtual platform with its DAQ noise: targets reached on platforms the
 controller was not tuned on, aborts named and prompt, a drive independent of the block size."""
 
-import re
 
 import numpy as np
 import pytest
 
-from tests.vibration_control.harness import Plant, run_closed_loop, scaled_platform, shaker_spec
+from tests.vibration_control.harness import (
+    ABORT,
+    PLATFORMS,
+    Plant,
+    assert_on_target,
+    run_closed_loop,
+    scaled_platform,
+    shaker_spec,
+)
 from vibration_control import (
     ControlAbort,
     Controller,
@@ -20,21 +27,6 @@ from vibration_control import (
 
 FS = 2400.0  # the platform simulation is exact (ZOH) at any rate; 1-550 Hz needs only > 1.1 kHz
 GRID = LineGrid.spanning(FS, 0.5, 1.0, 550.0)  # 2 s period: the fast tests' reduced Table 2 grid
-ABORT = re.compile(r"controller: abort: (x|y|z|theta_x|theta_y|theta_z), 1/6-octave band "
-                   r"[\d.]+-[\d.]+ Hz at [+-]\d+\.\d dB, beyond the \+-6\.0 dB abort limit")
-
-#: (suspension frequency factor, mass factor): nominal and +-25 %, never tuned on
-PLATFORMS = [(1.0, 1.0), (0.75, 1.25), (1.25, 0.75), (1.25, 1.25), (0.75, 0.75)]
-
-
-def _assert_on_target(acc) -> None:
-    assert acc is not None
-    for i, d in enumerate(acc.directions):
-        assert acc.rms_error_db[i] <= 1.0, (d, acc.as_dict())
-        assert abs(acc.worst_band_db[i]) <= 3.0, (d, acc.as_dict())
-    assert acc.within_tolerance
-
-
 @pytest.mark.parametrize("frequency, mass", PLATFORMS)
 def test_table2_like_run_reaches_its_target(frequency, mass):
     prog = table2_program(shaker_spec(), GRID, measured_periods=3, seed=21)
@@ -43,7 +35,7 @@ def test_table2_like_run_reaches_its_target(frequency, mass):
     drive = run_closed_loop(ctl, plant, 1000, record_drive=True)
     assert drive.shape == (6, ctl.n_total)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     assert acc.measured_periods == 3
     assert acc.iterations == 4  # two ramp levels and two at full level: the default settings
     assert acc.pretest_s == pytest.approx(36.0)
@@ -62,7 +54,7 @@ def test_broadband_like_orthogonal_run_reaches_its_target(frequency, mass):
     plant = Plant(scaled_platform(frequency, mass, seed=6), FS)
     ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
     drive = run_closed_loop(ctl, plant, 2400, record_drive=True)
-    _assert_on_target(ctl.accuracy())
+    assert_on_target(ctl.accuracy())
     assert ctl.accuracy().measured_periods == 12
     s = ctl.schedule
     n, per = GRID.period_samples, 3 + 2
@@ -220,7 +212,7 @@ def test_a_later_run_reuses_the_pretest_of_an_earlier_one():
     assert ctl.n_total == first.n_total - first.schedule.ramp + GRID.period_samples  # no pre-test, one period more
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     assert acc.pretest_reused and acc.pretest_s == first.accuracy().pretest_s
 
 
@@ -230,7 +222,7 @@ def test_near_the_noise_floor_the_error_is_the_measurement_noise_the_pretest_pre
     ctl = Controller(prog, ControllerParams(), FS, plant.casing_matrix)
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     assert np.all(acc.snr_db > 10) and np.all(acc.snr_db < 25), acc.snr_db
     # the small-noise prediction slightly overstates low-SNR lines (the logarithm compresses): the measured
     # error is of its size and not above it, so the controller adds nothing the noise does not explain

@@ -8,7 +8,15 @@ import re
 import numpy as np
 import pytest
 
-from tests.vibration_control.harness import Plant, run_closed_loop, scaled_platform, shaker_spec
+from tests.vibration_control.harness import (
+    ABORT,
+    PLATFORMS,
+    Plant,
+    assert_on_target,
+    run_closed_loop,
+    scaled_platform,
+    shaker_spec,
+)
 from vibration_control import (
     Coherence,
     ControlAbort,
@@ -25,21 +33,6 @@ from vibration_control import (
 from vibration_control.bands import Bands
 
 FS = 2400.0
-ABORT = re.compile(r"controller: abort: (x|y|z|theta_x|theta_y|theta_z), 1/6-octave band "
-                   r"[\d.]+-[\d.]+ Hz at [+-]\d+\.\d dB, beyond the \+-6\.0 dB abort limit")
-
-#: (suspension frequency factor, mass factor): nominal and +-25 %, never tuned on
-PLATFORMS = [(1.0, 1.0), (0.75, 1.25), (1.25, 0.75), (1.25, 1.25), (0.75, 0.75)]
-
-
-def _assert_on_target(acc) -> None:
-    assert acc is not None
-    for i, d in enumerate(acc.directions):
-        assert acc.rms_error_db[i] <= 1.0, (d, acc.as_dict())
-        assert abs(acc.worst_band_db[i]) <= 3.0, (d, acc.as_dict())
-    assert acc.within_tolerance
-
-
 def _band_coherence(ctl, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
     """Ordinary coherence of the measured SDM pooled over each 1/6-octave band of the control band, and
     the number of lines in each band."""
@@ -58,7 +51,7 @@ def test_random_run_reaches_a_non_flat_target_sdm(frequency, mass):
     drive = run_closed_loop(ctl, plant, 1000, record_drive=True)
     assert drive.shape == (6, ctl.n_total)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     assert acc.iterations == 6  # two ramp levels and four at full level: the default settings
     assert acc.averages == 99 and acc.pretest_s == pytest.approx(36.0)
     # what is left is mostly the estimate's own scatter (0.45 dB for 99 averages), not a control error
@@ -74,7 +67,7 @@ def test_specified_coherences_and_phases_are_reached():
     ctl = RandomController(prog, ControllerParams(), FS, plant.casing_matrix)
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     for c in coh:
         k = acc.pairs.index(f"{c.a}-{c.b}" if c.indices[0] < c.indices[1] else f"{c.b}-{c.a}")
         assert acc.coherence_target[k] == pytest.approx(c.coherence)
@@ -95,7 +88,7 @@ def test_a_single_direction_target_leaves_the_other_directions_quiet():
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
     assert acc.directions == ("y",) and acc.pairs == ()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     d = json.loads(json.dumps(ctl.accuracy_dict()))  # plain data, for the node's status
     assert d["kind"] == "random" and list(d["directions"]) == ["y"] and d["measured_periods"] == d["averages"] == 59
     # the casing moves in y: the other translations at least 30 dB below it over the control band
@@ -185,7 +178,7 @@ def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
     assert ctl.schedule.ramp == 0 and ctl.samples_observed == 0
     run_closed_loop(ctl, plant, 1000)
     acc = ctl.accuracy()
-    _assert_on_target(acc)
+    assert_on_target(acc)
     assert acc.pretest_reused and acc.pretest_s == first.accuracy().pretest_s
 
 
