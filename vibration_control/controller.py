@@ -147,6 +147,47 @@ def checked_legs(legs: np.ndarray, open_samples: int) -> np.ndarray:
     return x
 
 
+class LegObserver:
+    """What both modes do with the accelerometer samples: check them, reconstruct the casing accelerations
+    (R, Eq. 30), and feed them up to each next event of the run's schedule, so that every event sees the
+    same samples whatever the block split. A subclass sets ``_r``, ``_released``, ``_observed`` and
+    ``aborted`` and provides ``_next_event()``, ``_feed(pos, casing)`` and ``_handle_events()``."""
+
+    _r: np.ndarray
+    _released: int
+    _observed: int
+    aborted: ControlAbort | None
+
+    def observe(self, legs: np.ndarray) -> None:
+        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
+        (again on every call after an abort)."""
+        if self.aborted is not None:
+            raise ControlAbort(str(self.aborted))
+        x = checked_legs(legs, self._released - self._observed)
+        try:
+            casing = self._r @ x
+            i = 0
+            while i < casing.shape[1]:
+                pos = self._observed
+                step = min(casing.shape[1] - i, self._next_event() - pos)
+                self._feed(pos, casing[:, i:i + step])
+                i += step
+                self._observed = pos + step
+                self._handle_events()
+        except ControlAbort as exc:
+            self.aborted = exc
+            raise
+
+    def _next_event(self) -> int:
+        raise NotImplementedError
+
+    def _feed(self, pos: int, casing: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _handle_events(self) -> None:
+        raise NotImplementedError
+
+
 @dataclass(frozen=True)
 class Schedule:
     """Where a run's segments begin [samples from the run's first drive sample].
@@ -261,7 +302,7 @@ class _Window:
     report: bool
 
 
-class Controller:
+class Controller(LegObserver):
     """Closed-loop MIMO multi-sine controller (see the module docstring).
 
     Parameters
@@ -433,28 +474,6 @@ class Controller:
         self._waves[k] = fft.irfft(spec, n=self._n, axis=-1)
 
     # ------------------------------------------------------------------ measurement
-    def observe(self, legs: np.ndarray) -> None:
-        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
-        (again on every call after an abort)."""
-        if self.aborted is not None:
-            raise ControlAbort(str(self.aborted))
-        x = checked_legs(legs, self._released - self._observed)
-        try:
-            self._observe_casing(self._r @ x)
-        except ControlAbort as exc:
-            self.aborted = exc
-            raise
-
-    def _observe_casing(self, casing: np.ndarray) -> None:
-        i = 0
-        while i < casing.shape[1]:
-            pos = self._observed
-            step = min(casing.shape[1] - i, self._next_event() - pos)
-            self._feed(pos, casing[:, i:i + step])
-            i += step
-            self._observed = pos + step
-            self._handle_events()
-
     def _next_event(self) -> int:
         ev = [self.n_total]
         if self._pre_period < self._pre_periods_total:

@@ -64,7 +64,7 @@ import numpy as np
 
 from estimator.welch import WelchEstimator, WelchParams
 from vibration_control.bands import Bands
-from vibration_control.controller import ControlAbort, ControlAccuracy, ControllerParams, Schedule, checked_legs
+from vibration_control.controller import ControlAbort, ControlAccuracy, ControllerParams, LegObserver, Schedule
 from vibration_control.pretest import N_CHANNELS, Pretest, PretestResult
 from vibration_control.random_target import RandomProgram
 from vibration_control.randomisation import FrameRandomiser, project_psd, psd_factor
@@ -166,7 +166,7 @@ def _even_samples(name: str, seconds: float, fs_hz: float) -> int:
     return n
 
 
-class RandomController:
+class RandomController(LegObserver):
     """Closed-loop MIMO random controller (see the module docstring).
 
     The node interface of :class:`vibration_control.controller.Controller`: :meth:`drive_ready`,
@@ -351,26 +351,6 @@ class RandomController:
         self._factors[version] = np.sqrt(lam) * (self._Z @ psd_factor(a_d))
 
     # ------------------------------------------------------------------ measurement
-    def observe(self, legs: np.ndarray) -> None:
-        """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
-        (again on every call after an abort)."""
-        if self.aborted is not None:
-            raise ControlAbort(str(self.aborted))
-        x = checked_legs(legs, self._released - self._observed)
-        try:
-            casing = self._r @ x
-            i = 0
-            while i < casing.shape[1]:
-                pos = self._observed
-                step = min(casing.shape[1] - i, self._next_event() - pos)
-                self._feed(pos, casing[:, i:i + step])
-                i += step
-                self._observed = pos + step
-                self._handle_events()
-        except ControlAbort as exc:
-            self.aborted = exc
-            raise
-
     @property
     def samples_observed(self) -> int:
         """Accelerometer samples observed so far."""

@@ -96,3 +96,17 @@ def shaker_spec(scale_db: float = 0.0, **direction) -> ControlSpec:
     rot = DirectionSpec(frequencies_hz=[1.0, 20.0, 200.0, 550.0], levels=[2e-5 * g, 4e-4 * g, 4e-4 * g, 1e-4 * g],
                         **direction)
     return ControlSpec(x=trans, y=trans, z=trans, theta_x=rot, theta_y=rot, theta_z=rot)
+
+
+def assert_drive_independent_of_block_size(make_controller, fs_hz: float, iterations: int) -> None:
+    """The drive a controller (``make_controller(plant)``, a fresh one each time) plays into the same plant is
+    bit-identical when the accelerometer samples come in blocks of 240, 1000 or 24 000 samples (its lead
+    must cover 24 000 samples), after ``iterations`` corrections in each."""
+    drives = []
+    for block in (240, 1000, 24000):
+        plant = Plant(scaled_platform(seed=3), fs_hz)
+        ctl = make_controller(plant)
+        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
+        assert ctl.iterations == iterations
+    for d in drives[1:]:
+        np.testing.assert_array_equal(d, drives[0])

@@ -9,6 +9,7 @@ from tests.vibration_control.harness import (
     ABORT,
     PLATFORMS,
     Plant,
+    assert_drive_independent_of_block_size,
     assert_on_target,
     run_closed_loop,
     scaled_platform,
@@ -122,14 +123,7 @@ def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
 def test_drive_is_independent_of_the_observe_block_size():
     prog = table2_program(shaker_spec(), GRID, measured_periods=2, seed=2)
     params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
-    drives = []
-    for block in (240, 1000, 24000):
-        plant = Plant(scaled_platform(seed=3), FS)
-        ctl = Controller(prog, params, FS, plant.casing_matrix)
-        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
-        assert ctl.iterations == 4
-    for d in drives[1:]:
-        np.testing.assert_array_equal(d, drives[0])
+    assert_drive_independent_of_block_size(lambda plant: Controller(prog, params, FS, plant.casing_matrix), FS, 4)
 
 
 def test_broadband_drive_is_independent_of_the_block_size_across_updates_and_realisations():

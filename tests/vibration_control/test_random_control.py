@@ -12,6 +12,7 @@ from tests.vibration_control.harness import (
     ABORT,
     PLATFORMS,
     Plant,
+    assert_drive_independent_of_block_size,
     assert_on_target,
     run_closed_loop,
     scaled_platform,
@@ -157,14 +158,7 @@ def test_rms_limit_aborts_at_the_ramp_level_that_exceeds_it():
 def test_drive_is_independent_of_the_observe_block_size():
     prog = random_program(shaker_spec(), measured_s=30.0, seed=2, coherences=(Coherence("y", "z", 0.5),))
     params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
-    drives = []
-    for block in (240, 1000, 24000):
-        plant = Plant(scaled_platform(seed=3), FS)
-        ctl = RandomController(prog, params, FS, plant.casing_matrix)
-        drives.append(run_closed_loop(ctl, plant, block, record_drive=True))
-        assert ctl.iterations == 6
-    for d in drives[1:]:
-        np.testing.assert_array_equal(d, drives[0])
+    assert_drive_independent_of_block_size(lambda plant: RandomController(prog, params, FS, plant.casing_matrix), FS, 6)
 
 
 def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
