@@ -347,7 +347,8 @@ class NodeExecutor:
         if complete and self.data_endpoint is not None:
             if self._recorder_session is None:
                 self._recorder_session = self._stack.enter_context(
-                    open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint]))
+                    open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint],
+                                 data_path=True))
             return bench_subscriber(self._recorder_session, self.bench)(node, stream, **kwargs)
         kwargs.setdefault("best_effort", True)
         if self._observer_session is None:

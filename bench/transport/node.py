@@ -53,6 +53,7 @@ from bench.transport.protocol import (
     parse_payload,
 )
 from bench.transport.session import TransportParams, bench_zids, open_session
+from bench.transport.shm import ShmPool
 from bench.transport.streams import StreamPublisher, StreamSubscriber
 
 log = logging.getLogger(__name__)
@@ -210,6 +211,8 @@ class Node:
         self._stack: ExitStack | None = None
         self._session: zenoh.Session | None = None
         self._data: zenoh.Session | None = None
+        self._shm: ShmPool | None = None
+        """The shared-memory pool of the streams on the data router (``[transport] data_shared_memory``)."""
         self._watcher: LivelinessWatcher | None = None
         self._old_handlers: dict[int, Any] = {}
         self._t0 = time.monotonic()
@@ -257,10 +260,12 @@ class Node:
                 zid = self.zids.get(self.name)
                 if self.mode == "router":
                     data = open_session(self.params, self.bench, mode="router", connect=[],
-                                        listen=[self.data_endpoint], zid=zid)
+                                        listen=[self.data_endpoint], zid=zid, data_path=True)
                 else:
                     data = open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint],
-                                        zid=zid)
+                                        zid=zid, data_path=True)
+                    if self.params.data_shared_memory:
+                        self._shm = ShmPool(self.params.data_shm_pool_mib * 2**20, owner=f"node {self.name}")
                 self._data = stack.enter_context(data)
             stack.callback(self._close_streams)
             status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status,
@@ -381,6 +386,7 @@ class Node:
         kwargs.setdefault("params", self.params)
         if self._data is not None:
             kwargs.setdefault("monitor", self.session)  # the observers' best-effort copy
+            kwargs.setdefault("shm", self._shm)
         pub = StreamPublisher(self.data_session, keys.stream(self.bench, self.name, stream), channels, units,
                               fs_hz, **kwargs)
         self._publishers.append(pub)
@@ -442,6 +448,7 @@ class Node:
             "commands": sorted(self._commands),
             "publishers": {p.key: p.status() for p in self._publishers},
             "subscribers": {s.key: s.status() for s in self._subscribers},
+            "shared_memory": None if self._shm is None else self._shm.status(),
         }
         if self.status_fn is not None:
             body.update(self.status_fn())

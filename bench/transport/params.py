@@ -26,7 +26,7 @@ _SECONDS = (
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "grid_subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
-           "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks")
+           "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks", "data_shm_pool_mib")
 
 
 @documented
@@ -82,6 +82,23 @@ class TransportParams:
         "message > 3 kB travels through a 16 MB pool). Off: observed with it on (300 blocks of 32 kB to a "
         "consumer that paused 0.4 s), the producer was not slowed down, and when it exited right after its "
         "last put only 27-53 of the 300 blocks arrived, without any gap to show it. Off: all 300, every run.",
+    )
+    data_shared_memory: bool = param(
+        True, "",
+        "The node-to-node streams on the bench's private data router (loopback, one host, started by the "
+        "launcher) go through zenoh shared memory: a producer copies each encoded block once into its pool "
+        "(data_shm_pool_mib), the data router and the consumers pass a reference, and each consumer copies "
+        "it out once. Measured on a 2-core host with 144 kB blocks: 30 us CPU to put, 28 us to take, 24 us "
+        "in the router, against 98, 109 and 160 us over TCP. A block that finds the pool full (its "
+        "consumers are behind) goes as ordinary bytes, so back-pressure stays zenoh's BLOCK congestion "
+        "control; zenoh's implicit optimisation (every large message into a hidden pool, see "
+        "shared_memory) stays off. The public router's sessions (observers, other machines) never use it.",
+    )
+    data_shm_pool_mib: int = param(
+        16, "MiB",
+        "Each producing node's shared-memory pool for its data-path blocks: the blocks in flight to its "
+        "consumers (a meter block of 6 channels x 24 000 samples is 1.15 MB; a feedback-loop block of "
+        "6 x 3000 is 144 kB). Its pages count in the memory of the producer and of each consumer.",
     )
     subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
     grid_subscriber_capacity: int = param(
@@ -248,8 +265,9 @@ class TransportParams:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         if self.rendezvous_base_port + self.rendezvous_port_span - 1 > 65535:
             raise ValueError(f"rendezvous ports {self.rendezvous_base_port}+{self.rendezvous_port_span} exceed 65535")
-        if not isinstance(self.shared_memory, bool):
-            raise ValueError(f"shared_memory must be true or false, got {self.shared_memory!r}")
+        for name in ("shared_memory", "data_shared_memory"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not isinstance(self.listen, tuple) or not all(isinstance(e, str) and "/" in e for e in self.listen):
             raise ValueError(f"listen must be a list of zenoh endpoints, got {self.listen!r}")
         for name in _SECONDS:

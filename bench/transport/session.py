@@ -163,6 +163,7 @@ def session_config(
     config_file: str | Path | None = None,
     connect_timeout_ms: int | None = None,
     zid: str | None = None,
+    data_path: bool = False,
 ) -> zenoh.Config:
     """The zenoh configuration of one bench process.
 
@@ -188,9 +189,16 @@ def session_config(
     zid : str, optional
         The session's zenoh id (the launcher assigns one to each process of the bench, :data:`ZIDS_ENV`).
         A router started with :data:`ZIDS_ENV` set enforces :func:`identity_acl`.
+    data_path : bool
+        A session on the bench's private data router (loopback, one host): it takes shared-memory blocks
+        when ``params.data_shared_memory`` (:mod:`bench.transport.shm`); zenoh's implicit optimisation
+        stays as ``params.shared_memory`` says.
     """
     conf = _session_config(params, bench, mode=mode, connect=connect, listen=listen, config_file=config_file,
                            connect_timeout_ms=connect_timeout_ms)
+    if data_path and params.data_shared_memory:
+        conf.insert_json5("transport/shared_memory/enabled", "true")
+        conf.insert_json5("transport/shared_memory/transport_optimization/enabled", json.dumps(params.shared_memory))
     if zid:
         conf.insert_json5("id", json.dumps(zid))
     zids = bench_zids()
@@ -253,6 +261,7 @@ def open_session(
     config_file: str | Path | None = None,
     connect_timeout_ms: int | None = None,
     zid: str | None = None,
+    data_path: bool = False,
 ) -> zenoh.Session:
     """Open a zenoh session configured by :func:`session_config`; use it as ``with open_session(...) as s:``.
 
@@ -263,7 +272,7 @@ def open_session(
     """
     init_logging(params)
     conf = session_config(params, bench, mode=mode, connect=connect, listen=listen, config_file=config_file,
-                          connect_timeout_ms=connect_timeout_ms, zid=zid)
+                          connect_timeout_ms=connect_timeout_ms, zid=zid, data_path=data_path)
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:

@@ -33,6 +33,7 @@ import zenoh
 from bench.transport import keys
 from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
 from bench.transport.params import TransportParams
+from bench.transport.shm import ShmPool
 
 log = logging.getLogger(__name__)
 
@@ -237,6 +238,9 @@ class StreamPublisher(BlockPublisher):
     Every stream also has a monitor-rate copy (:class:`MonitorCopy`, every ``monitor_decimation``-th
     sample in blocks of ``monitor_block_samples``, defaults from ``params``) on ``monitor`` (or,
     without one, on ``session``).
+
+    ``shm`` (the node's :class:`~bench.transport.shm.ShmPool` on the data router) carries the blocks
+    through shared memory when they fit its pool.
     """
 
     def __init__(
@@ -253,6 +257,7 @@ class StreamPublisher(BlockPublisher):
         monitor: zenoh.Session | None = None,
         monitor_decimation: int | None = None,
         monitor_block_samples: int | None = None,
+        shm: ShmPool | None = None,
     ):
         self.params = params or TransportParams()
         decimation = self.params.monitor_decimation if monitor_decimation is None else monitor_decimation
@@ -262,15 +267,20 @@ class StreamPublisher(BlockPublisher):
             reliability=zenoh.Reliability.RELIABLE,
         )
         mon = copy = None
-        full = pub.put
+        if shm is None:
+            data_put = pub.put
+        else:
+            def data_put(payload: bytes, _put: Any = pub.put, _shm: ShmPool = shm) -> None:
+                _shm.put(_put, payload)
+        full = data_put
         try:
             if monitor is not None:
                 mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
                                                 priority=zenoh.Priority.DATA_LOW)
 
-                def full(payload: bytes, _data: Any = pub.put, _mon: Any = mon.put) -> None:
+                def full(payload: bytes, _data: Any = data_put, _mon: Any = mon.put) -> None:
                     _data(payload)
-                    _mon(payload)
+                    _mon(payload)  # ordinary bytes; zenoh sends nothing while no observer matches
 
             producer = str(session.zid())
             batch = self.params.monitor_block_samples if monitor_block_samples is None else monitor_block_samples

@@ -46,6 +46,17 @@ def test_client_defaults(params):
     assert _get(conf, "connect/timeout_ms") == params.connect_timeout_ms
 
 
+def test_data_path_sessions_take_shared_memory_without_the_implicit_pool(params):
+    for mode in ("client", "router"):
+        conf = session_config(params, "b1", mode=mode, data_path=True)
+        assert _get(conf, "transport/shared_memory/enabled") is True
+        assert _get(conf, "transport/shared_memory/transport_optimization/enabled") is False
+    off = session_config(dataclasses.replace(params, data_shared_memory=False), "b1", data_path=True)
+    assert _get(off, "transport/shared_memory/enabled") is False
+    with pytest.raises(ValueError, match="data_shared_memory"):
+        dataclasses.replace(params, data_shared_memory="yes")
+
+
 def test_peer_and_router_listen_on_loopback_only(params):
     peer = session_config(params, "b1", mode="peer")
     assert _get(peer, "listen/endpoints") == ["tcp/127.0.0.1:0"]
