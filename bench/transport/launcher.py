@@ -119,6 +119,9 @@ class Launcher:
         self.params = params
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.env = {**os.environ, **(env or {}), LAUNCHER_PID_ENV: str(os.getpid())}
+        # glibc gives each thread that allocates its own arena (8 per core), and a node works on its
+        # subscriber threads: each arena kept its freed blocks (transport.node_malloc_arenas).
+        self.env.setdefault("MALLOC_ARENA_MAX", str(params.node_malloc_arenas))
         self.rendezvous = rendezvous_endpoint(params, bench)
         self.processes: list[NodeProcess] = []
         self._stack = ExitStack()

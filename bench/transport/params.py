@@ -26,7 +26,8 @@ _SECONDS = (
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "grid_subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
-           "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks", "data_shm_pool_mib")
+           "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks", "data_shm_pool_mib",
+           "node_malloc_arenas")
 
 
 @documented
@@ -95,10 +96,19 @@ class TransportParams:
         "shared_memory) stays off. The public router's sessions (observers, other machines) never use it.",
     )
     data_shm_pool_mib: int = param(
-        16, "MiB",
+        8, "MiB",
         "Each producing node's shared-memory pool for its data-path blocks: the blocks in flight to its "
         "consumers (a meter block of 6 channels x 24 000 samples is 1.15 MB; a feedback-loop block of "
-        "6 x 3000 is 144 kB). Its pages count in the memory of the producer and of each consumer.",
+        "6 x 3000 is 144 kB). Its pages count in the memory of the producer, the data router and each "
+        "consumer: in a table2_5 run the controller peaked at 353 MiB without shared memory, 376 MiB with "
+        "4 MiB pools and 400 MiB with 16 MiB pools.",
+    )
+    node_malloc_arenas: int = param(
+        2, "-",
+        "glibc malloc arenas of each process the launcher starts (it sets MALLOC_ARENA_MAX unless the "
+        "environment already does). A node computes on its subscriber threads (the estimator on four), and "
+        "with glibc's default of 8 arenas per core each thread's arena kept the large blocks it had freed: "
+        "the estimator peaked at 498 MiB in a table2_5 run, against 387 MiB with 2 arenas (same speed).",
     )
     subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
     grid_subscriber_capacity: int = param(

@@ -270,8 +270,11 @@ class StreamPublisher(BlockPublisher):
         if shm is None:
             data_put = pub.put
         else:
-            def data_put(payload: bytes, _put: Any = pub.put, _shm: ShmPool = shm) -> None:
-                _shm.put(_put, payload)
+            def data_put(payload: bytes, _put: Any = pub.put, _shm: ShmPool = shm, _pub: Any = pub) -> None:
+                if _pub.matching_status.matching:
+                    _shm.put(_put, payload)
+                else:  # no consumer on the data path: zenoh sends nothing, so copy nothing
+                    _put(payload)
         full = data_put
         try:
             if monitor is not None:
