@@ -32,6 +32,7 @@ from bench.config import load_config, merge
 from bench.lab.node_executor import NodeExecutor
 from bench.nodes.common import NODE_NAMES
 from bench.transport import keys
+from bench.transport.node import get_status
 from bench.transport.testing import free_port
 
 # Channels per published stream of each node (platform: casing 6 + accelerometers 6; meter: sensors 2,
@@ -96,6 +97,7 @@ def campaign_comparison(duration_s: float | None) -> None:
             simulated += result.duration_s  # the broadband run has its schedule's length
             statuses.append(ex.run_statuses())
         cpu1 = node_cpu(ex)
+        pools = {n: get_status(ex.session, ex.bench, n).get("shared_memory") for n in NODE_NAMES}
     cpu_nodes = {n: cpu1[n] - cpu0[n] for n in cpu1}
     print(f"campaign: {len(runs)} runs, {simulated:g} s simulated (+ {prep:.2f} s setup and excitation "
           f"planning, common to both)")
@@ -106,6 +108,9 @@ def campaign_comparison(duration_s: float | None) -> None:
           f"+ {startup:.1f} s to start router and nodes")
     print(f"  ratio nodes / in process: wall {wall_nodes / wall_in:.3f} (goal <= 0.6: a pipeline), with start-up "
           f"{(wall_nodes + startup) / wall_in:.3f}; CPU {(sum(cpu_nodes.values()) + cpu_client) / cpu_in:.3f}")
+    print("  data path in shared memory ([transport] data_shared_memory; blocks / sent as bytes because the pool "
+          "was full): " + ", ".join(f"{n} {p['blocks']} / {p['fallbacks']}" for n, p in pools.items() if p and
+                                    p["blocks"] + p["fallbacks"]) if any(pools.values()) else "  data path: no shared memory")
     block = setup.block_size
     for node in ("platform", "meter"):
         samples = sum(s[node]["samples"] for s in statuses)

@@ -52,6 +52,7 @@ from scipy import fft
 
 from paramdoc import documented, param, table
 from vibration_control.bands import Bands
+from vibration_control.periodic import periodic_copy
 from vibration_control.pretest import N_CHANNELS, Pretest, PretestParams, PretestResult
 from vibration_control.program import MultisineProgram
 from vibration_control.random_params import RandomControllerParams
@@ -450,9 +451,7 @@ class Controller(LegObserver):
         while s < stop:
             k = int(np.searchsorted(self._bounds, s, side="right")) - 1
             e = min(stop, int(self._bounds[k + 1]))
-            wave = self._waves[k]
-            idx = np.arange(s, e) % self._n
-            out[:, s - start:e - start] = wave[:, idx]
+            periodic_copy(self._waves[k], s, out[:, s - start:e - start])
             s = e
         self._released = stop
         for k in [k for k in self._waves if self._bounds[k + 1] <= stop]:

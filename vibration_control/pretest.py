@@ -23,6 +23,7 @@ from scipy.ndimage import uniform_filter1d
 from estimator.multisine import orthogonal_phases
 from estimator.periodic_frf import PeriodicFrfEstimator, PeriodicFrfParams
 from paramdoc import documented, param
+from vibration_control.periodic import periodic_copy
 
 N_CHANNELS = 6
 
@@ -181,9 +182,15 @@ class Pretest:
 
     def drive(self, start: int, n: int) -> np.ndarray:
         """Drive samples ``start .. start + n - 1`` (6, n) [A] inside the pre-test."""
-        idx = np.arange(start, start + n)
-        r = idx // (self._block * self.period_samples)
-        return self._waves[r, :, idx % self.period_samples].T
+        out = np.empty((N_CHANNELS, n))
+        per_realisation = self._block * self.period_samples
+        j = 0
+        while j < n:  # realisation by realisation: each is its own period repeated
+            r, offset = divmod(start + j, per_realisation)
+            m = min(n - j, per_realisation - offset)
+            periodic_copy(self._waves[r], start + j, out[:, j:j + m])
+            j += m
+        return out
 
     def process(self, start: int, casing: np.ndarray) -> None:
         """Casing accelerations (6, n) of samples ``start ..`` (only those inside the pre-test are used)."""

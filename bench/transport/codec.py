@@ -92,7 +92,8 @@ class Block:
     channels, units : tuple of str
         Channel names and their units (SI, e.g. ``"m/s^2"``), one per row of ``data``.
     data : np.ndarray
-        Samples, float64, shape (n_channels, n_samples).
+        Samples, float64, shape (n_channels, n_samples); a read-only view of the received payload (copy
+        it to change it).
     meta : dict
         Extra header keys (``run_id``, ``tag``, anything else the publisher added).
     stream_id : str
@@ -207,7 +208,7 @@ def encode_block(
         raise ValueError(f"channel names must be unique and non-empty, got {channels!r}")
     if not (isinstance(fs_hz, int | float) and math.isfinite(fs_hz) and fs_hz > 0):
         raise ValueError(f"fs_hz must be finite and > 0, got {fs_hz!r}")
-    if not np.isfinite(arr).all():
+    if not all_finite(arr):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise BlockError(Fault.NON_FINITE, f"sample {bad[1]} of channel {channels[bad[0]]!r} is {arr[tuple(bad)]}")
     header: dict[str, Any] = {
@@ -230,7 +231,18 @@ def encode_block(
     text = json.dumps(header, separators=(",", ":"), allow_nan=False).encode("utf-8")
     pad = -(PREFIX.size + len(text)) % PAYLOAD_ALIGN
     text += b" " * pad
-    return PREFIX.pack(MAGIC, SCHEMA_VERSION, len(text)) + text + arr.astype(DTYPE, copy=False).tobytes(order="C")
+    # One copy of the samples: join reads the (contiguous, little-endian) array's buffer directly.
+    samples = memoryview(np.ascontiguousarray(arr, dtype=DTYPE)).cast("B")
+    return b"".join((PREFIX.pack(MAGIC, SCHEMA_VERSION, len(text)), text, samples))
+
+
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every element of ``a`` is finite: one pairwise sum (NaN and inf propagate through it, so a
+    finite sum proves them absent), and the element-wise test only when the sum is not finite (an
+    overflow of huge finite samples)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(a, axis=None)
+    return math.isfinite(total) or bool(np.isfinite(a).all())
 
 
 def _header_field(header: Mapping[str, Any], name: str, kind: type | tuple[type, ...]) -> Any:
@@ -322,10 +334,10 @@ def decode_block(
                 raise BlockError(Fault.CHANNEL_NAMES, f"channels {channels}, expected {want}")
     if expected_fs is not None and not math.isclose(fs, expected_fs, rel_tol=FS_RTOL):
         raise BlockError(Fault.SAMPLE_RATE, f"sample rate {fs} Hz, expected {expected_fs} Hz")
-    data = np.frombuffer(buf, dtype=DTYPE, count=n_ch * n, offset=start).reshape(n_ch, n).astype(np.float64)
-    finite = np.isfinite(data)
-    if not finite.all():
-        bad = np.argwhere(~finite)[0]
+    # A read-only view of the payload (no copy): consumers take blocks as inputs, never change them.
+    data = np.frombuffer(buf, dtype=DTYPE, count=n_ch * n, offset=start).reshape(n_ch, n)
+    if not all_finite(data):
+        bad = np.argwhere(~np.isfinite(data))[0]
         raise BlockError(Fault.NON_FINITE, f"sample {bad[1]} of channel {channels[bad[0]]!r} is {data[tuple(bad)]}")
     meta = {k: v for k, v in header.items() if k not in CORE_FIELDS}
     return Block(seq, first, fs, tuple(channels), tuple(units), data, meta, stream_id, key, stream, producer)

@@ -52,7 +52,8 @@ def test_round_trip():
     b = decode_block(_block(seq=3, first=3000, data=data, meta={"run_id": "r"}), expected_channels=CH,
                      expected_fs=FS, key="cmfm/x/meter/sensors")
     assert (b.seq, b.first_sample, b.fs_hz, b.channels, b.units) == (3, 3000, FS, CH, UNITS)
-    assert b.data.dtype == np.float64 and b.data.shape == (3, 1000) and b.data.flags.writeable
+    # a read-only view of the payload (decoding copies nothing; consumers never change their inputs)
+    assert b.data.dtype == np.float64 and b.data.shape == (3, 1000) and not b.data.flags.writeable
     np.testing.assert_array_equal(b.data, data)
     assert b.meta == {"run_id": "r"} and b.stream_id == "s1" and b.key == "cmfm/x/meter/sensors"
     assert b.end_sample == 4000 and b.t0_s == 3000 / FS
@@ -165,3 +166,20 @@ def test_checker_restart_is_not_a_gap():
     c.check(_decoded(1, 10))
     assert c.check(_decoded(0, 0, stream_id="s2")) is None
     assert c.restarts == 1
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_all_finite_finds_one_bad_sample_and_survives_an_overflowing_sum(bad):
+    from bench.transport.codec import all_finite
+
+    x = np.random.default_rng(3).standard_normal((4, 999))
+    assert all_finite(x)
+    huge = np.full((2, 10), 1e308)  # finite samples whose sum overflows to inf
+    assert all_finite(huge)
+    for i, j in [(0, 0), (3, 998), (2, 500)]:
+        y = x.copy()
+        y[i, j] = bad
+        assert not all_finite(y)
+    y = huge.copy()
+    y[1, 3] = bad
+    assert not all_finite(y)
