@@ -135,7 +135,11 @@ def test_static_transmissibility_y_cor_over_a_y(system, model):
     # All modes: the modal sum is the static solution; eight modes: within the truncation error.
     all_model = modal_model_from_system(system, system.n_dofs)
     all_sum = -np.sum(all_model.y_cor_row * all_model.f_dis[:, 1] / all_model.omega_rad_s**2)
-    assert all_sum == pytest.approx(full_static, rel=1e-8)
+    # The two differ by the generalised eigen-solve's round-off, which for the low modes that carry the
+    # static sum is bounded by eps * omega_max^2 / omega_min^2 (4e-5 here: the spectrum spans 11 decades).
+    # Seen: ~1e-9 on one machine, 1.3e-7 on an AMD EPYC host (OpenBLAS picks other kernels per CPU).
+    spread = all_model.omega_rad_s.max() ** 2 / all_model.omega_rad_s.min() ** 2
+    assert all_sum == pytest.approx(full_static, rel=np.finfo(float).eps * spread)
     assert modal_sum == pytest.approx(full_static, rel=0.02)
     assert full_static < 0  # the tube lags the casing
 

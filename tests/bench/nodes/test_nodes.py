@@ -175,7 +175,11 @@ def test_malformed_input_is_rejected_counted_and_the_nodes_keep_running(bench_a)
     # controller's one input, 2 x 4 on the estimator's).
     ignored = {n: after[n]["ignored_blocks"] - before[n]["ignored_blocks"] for n in consumers}
     assert ignored == {"controller": 2, "estimator": 8, "meter": 2, "platform": 2}
-    assert set(GRAPH.node_names) <= alive_nodes(ex.session, ex.bench, timeout_s=HANG_S)
+    # Every node still holds its token, as the launcher's liveliness subscriber sees it (how the executor
+    # watches; a one-off liveliness query once came back empty under heavy load while every node had just
+    # answered its status query).
+    tokens = {keys.alive(ex.bench, n) for n in GRAPH.node_names}
+    assert ex.launcher.watcher.wait(lambda seen: tokens <= seen, HANG_S), ex.launcher.watcher.alive()
     result = ex(setup, runs["table2_1"])  # still working
     assert_same_result(result, run_in_process(setup, runs["table2_1"]))
 
