@@ -59,29 +59,36 @@ class ShmPool:
         return self._provider
 
     def _alloc(self, n: int) -> Any:
+        """A buffer of ``n`` bytes, or None (counted: :attr:`blocks` or :attr:`fallbacks`)."""
         with self._lock:
-            provider = self._get_provider()
-            if provider is None or n > self.size_bytes:
-                return None
+            buf = self._try_alloc(n)
+            if buf is None:
+                self.fallbacks += 1
+            else:
+                self.blocks += 1
+            return buf
+
+    def _try_alloc(self, n: int) -> Any:
+        provider = self._get_provider()
+        if provider is None or n > self.size_bytes:
+            return None
+        try:
+            return provider.alloc(n)
+        except zenoh.ZError:  # full: reclaim what the consumers have released, once
+            provider.garbage_collect()
             try:
                 return provider.alloc(n)
-            except zenoh.ZError:  # full: reclaim what the consumers have released, once
-                provider.garbage_collect()
-                try:
-                    return provider.alloc(n)
-                except zenoh.ZError:
-                    return None
+            except zenoh.ZError:
+                return None
 
     def put(self, put: Callable[[Any], None], payload: bytes) -> bool:
         """``put`` the payload through shared memory if it fits, else as bytes; whether it went by SHM."""
         buf = self._alloc(len(payload))
         if buf is None:
-            self.fallbacks += 1
             put(payload)
             return False
         buf[:] = payload
         put(buf)
-        self.blocks += 1
         return True
 
     def status(self) -> dict[str, int]:
