@@ -93,5 +93,6 @@ class ShmPool:
 
     def status(self) -> dict[str, int]:
         """Counters for the node's status reply."""
-        return {"size_bytes": self.size_bytes, "blocks": self.blocks, "fallbacks": self.fallbacks,
-                "available": -1 if self._provider is None else int(self._provider.available)}
+        # (no "bytes available": released buffers return only at the next garbage collection, so the
+        # provider's figure reads 0 once the pool has cycled)
+        return {"size_bytes": self.size_bytes, "blocks": self.blocks, "fallbacks": self.fallbacks}
