@@ -122,6 +122,10 @@ class Launcher:
         # glibc gives each thread that allocates its own arena (8 per core), and a node works on its
         # subscriber threads: each arena kept its freed blocks (transport.node_malloc_arenas).
         self.env.setdefault("MALLOC_ARENA_MAX", str(params.node_malloc_arenas))
+        # Fixed thresholds (not glibc's adaptive ones): a non-main arena is otherwise trimmed after each
+        # large free, and every block faults its temporaries in again (transport.node_malloc_threshold_mib).
+        for name in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_"):
+            self.env.setdefault(name, str(params.node_malloc_threshold_mib * 2**20))
         self.rendezvous = rendezvous_endpoint(params, bench)
         self.processes: list[NodeProcess] = []
         self._stack = ExitStack()

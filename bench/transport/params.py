@@ -27,7 +27,7 @@ _SECONDS = (
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
            "block_wait_before_close_us", "subscriber_capacity", "grid_subscriber_capacity", "open_attempt_ms", "max_block_bytes", "max_channels",
            "observer_capacity", "monitor_decimation", "monitor_block_samples", "drive_lead_blocks", "data_shm_pool_mib",
-           "node_malloc_arenas")
+           "node_malloc_arenas", "node_malloc_threshold_mib")
 
 
 @documented
@@ -109,6 +109,16 @@ class TransportParams:
         "environment already does). A node computes on its subscriber threads (the estimator on four), and "
         "with glibc's default of 8 arenas per core each thread's arena kept the large blocks it had freed: "
         "the estimator peaked at 498 MiB in a table2_5 run, against 387 MiB with 2 arenas (same speed).",
+    )
+    node_malloc_threshold_mib: int = param(
+        32, "MiB",
+        "glibc malloc's mmap and trim thresholds of each process the launcher starts (MALLOC_MMAP_THRESHOLD_ "
+        "and MALLOC_TRIM_THRESHOLD_, unless the environment sets them). A node's subscriber threads "
+        "allocate from non-main arenas, which glibc trims back to the kernel after every large free; each "
+        "block then faulted its temporaries in again: the meter took 1.35 million page faults (4.9 s "
+        "system time) in a `bench_nodes.py --duration 10` campaign, 16 000 with 32 MiB (the controller's "
+        "drive-period arrays, 22 MB, stay below it). Peak memory in a table2_5 run: controller 380, "
+        "estimator 359 MiB (355 and 346 with 4 MiB, where the controller faulted 770 000 times).",
     )
     subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
     grid_subscriber_capacity: int = param(

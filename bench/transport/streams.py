@@ -281,9 +281,12 @@ class StreamPublisher(BlockPublisher):
                 mon = monitor.declare_publisher(str(key), congestion_control=zenoh.CongestionControl.DROP,
                                                 priority=zenoh.Priority.DATA_LOW)
 
-                def full(payload: bytes, _data: Any = data_put, _mon: Any = mon.put) -> None:
+                def full(payload: bytes, _data: Any = data_put, _mon: Any = mon) -> None:
                     _data(payload)
-                    _mon(payload)  # ordinary bytes; zenoh sends nothing while no observer matches
+                    # ordinary bytes; zenoh would send nothing while no observer matches, but it copies
+                    # the payload first (81 us for 2.3 MB, against 1.2 us for the check)
+                    if _mon.matching_status.matching:
+                        _mon.put(payload)
 
             producer = str(session.zid())
             batch = self.params.monitor_block_samples if monitor_block_samples is None else monitor_block_samples

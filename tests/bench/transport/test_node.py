@@ -163,3 +163,14 @@ def test_second_router_on_a_taken_endpoint_is_an_error(params, rendezvous, bench
     with Launcher(bench, params) as launcher:  # params.rendezvous is already served by the fixture
         with pytest.raises(LaunchError, match=r"router' exited with status 2.*in use"):
             launcher.start_router()
+
+
+def test_launcher_sets_fixed_malloc_thresholds_unless_the_environment_does(bench, monkeypatch):
+    for name in ("MALLOC_ARENA_MAX", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_"):
+        monkeypatch.delenv(name, raising=False)
+    params = loopback_params(node_malloc_arenas=3, node_malloc_threshold_mib=5)
+    env = Launcher(bench, params).env
+    assert (env["MALLOC_ARENA_MAX"], env["MALLOC_MMAP_THRESHOLD_"], env["MALLOC_TRIM_THRESHOLD_"]) == \
+        ("3", str(5 * 2**20), str(5 * 2**20))
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "1234")
+    assert Launcher(bench, params).env["MALLOC_TRIM_THRESHOLD_"] == "1234"
