@@ -31,7 +31,7 @@ import numpy as np
 import zenoh
 
 from bench.transport import keys
-from bench.transport.codec import Block, BlockError, Fault, Gap, StreamChecker, decode_block, encode_block
+from bench.transport.codec import Block, BlockEncoder, BlockError, Fault, Gap, StreamChecker, decode_block
 from bench.transport.params import TransportParams
 from bench.transport.shm import ShmPool
 
@@ -86,10 +86,10 @@ class BlockPublisher:
         self.next_sample = int(first_sample)
         self.blocks = 0
         self.samples = 0
-        # Validate the stream's constants once, with a one-sample dummy block.
-        encode_block(np.zeros((len(self.channels), 1)), seq=0, first_sample=self.next_sample, fs_hz=self.fs_hz,
-                     channels=self.channels, units=self.units, stream_id=self.stream_id, stream=self.stream,
-                     producer=self.producer, meta=self.meta)
+        # The stream's constants are checked and serialised once.
+        self._encoder = BlockEncoder(fs_hz=self.fs_hz, channels=self.channels, units=self.units,
+                                     stream_id=self.stream_id, stream=self.stream, producer=self.producer)
+        self._encoder.encode(np.zeros((len(self.channels), 1)), seq=0, first_sample=self.next_sample, meta=self.meta)
         self._send: Callable[[bytes], None] | None = send
 
     def put(self, data: np.ndarray, *, meta: Mapping[str, Any] | None = None) -> int:
@@ -104,9 +104,7 @@ class BlockPublisher:
         if arr.ndim != 2 or arr.shape[0] != len(self.channels):
             raise ValueError(f"block for {self.key} must have shape ({len(self.channels)}, n), got {arr.shape}")
         extra = {**self.meta, **meta} if meta else self.meta
-        payload = encode_block(arr, seq=self.seq, first_sample=self.next_sample, fs_hz=self.fs_hz,
-                               channels=self.channels, units=self.units, stream_id=self.stream_id,
-                               stream=self.stream, producer=self.producer, meta=extra)
+        payload = self._encoder.encode(arr, seq=self.seq, first_sample=self.next_sample, meta=extra)
         self._send(payload)
         seq = self.seq
         self.seq += 1

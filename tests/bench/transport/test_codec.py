@@ -9,6 +9,7 @@ import pytest
 from bench.transport.codec import (
     MAGIC,
     SCHEMA_VERSION,
+    BlockEncoder,
     BlockError,
     Fault,
     StreamChecker,
@@ -183,3 +184,38 @@ def test_all_finite_finds_one_bad_sample_and_survives_an_overflowing_sum(bad):
     y = huge.copy()
     y[1, 3] = bad
     assert not all_finite(y)
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_block_encoder_gives_encode_blocks_bytes(case):
+    rng = np.random.default_rng(case)
+    n_ch = int(rng.integers(1, 9))
+    channels = [f"c{k}\u00b5" if case % 2 else f"ch_{k}" for k in range(n_ch)]
+    units = ["m/s^2" if k % 2 else "N m" for k in range(n_ch)]
+    const = dict(fs_hz=float(rng.choice([24000.0, 500.0, 1 / 19, 1e-3 * rng.random()])), channels=channels,
+                 units=units, stream_id=f"id{case}", stream="platform/casing", producer="zid" * case)
+    enc = BlockEncoder(**const)
+    for k in range(5):
+        data = rng.standard_normal((n_ch, int(rng.integers(1, 3001)))) * 10.0 ** rng.integers(-12, 12)
+        meta = [None, {}, {"run_id": "r1"}, {"run_id": "r1", "last": True, "tag": "t\u00e9"},
+                {"x": [1.5, 2]}][k]
+        seq, first = np.int64(k), int(rng.integers(0, 2**40))
+        assert enc.encode(data, seq=seq, first_sample=first, meta=meta) == \
+            encode_block(data, seq=seq, first_sample=first, meta=meta, **const)
+
+
+def test_block_encoder_rejects_what_encode_block_rejects():
+    enc = BlockEncoder(fs_hz=FS, channels=CH, units=UNITS)
+    with pytest.raises(BlockError, match="channel 'acc_y'") as info:
+        enc.encode(np.array([[0.0, 0], [0, np.inf], [0, 0]]), seq=0, first_sample=0)
+    assert info.value.fault == Fault.NON_FINITE
+    for bad, match in [(dict(data=np.zeros((2, 4))), "shape"), (dict(data=np.zeros((3, 0))), "shape"),
+                       (dict(seq=-1), "seq"), (dict(first_sample=1.5), "first_sample"),
+                       (dict(meta={"stream": "x"}), "core header")]:
+        kw = {"data": np.zeros((3, 4)), "seq": 0, "first_sample": 0, **bad}
+        with pytest.raises(ValueError, match=match):
+            enc.encode(kw.pop("data"), **kw)
+    with pytest.raises(ValueError, match="fs_hz"):
+        BlockEncoder(fs_hz=float("nan"), channels=CH, units=UNITS)
+    with pytest.raises(ValueError, match="unique"):
+        BlockEncoder(fs_hz=FS, channels=("a", "a", "b"), units=UNITS)
