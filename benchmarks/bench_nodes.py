@@ -5,7 +5,9 @@ Prints:
 * the wall time of the default campaign's runs in process and through the nodes (router + three nodes
   on loopback, started once; the runs alternate between the two paths so the machine's drifting load
   affects both alike), their ratio (goal, issue 10: <= 0.6, the processes overlapping as a pipeline),
-  simulated time / wall time, and the CPU time of each path (every process);
+  simulated time / wall time, and the CPU time of each path (every process); then the CPU time of each
+  stage's own work (the node's library calls, ``RunResult.cpu``) on both paths: what the same calls cost in
+  a node process against one process;
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
   platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
@@ -72,6 +74,15 @@ def node_cpu(ex) -> dict[str, float]:
     return {p.name: cpu_s(p.proc.pid) for p in ex.launcher.processes if p.proc.poll() is None}
 
 
+STAGES = ("controller", "excitation_platform", "meter", "estimator")
+
+
+def add_stage_cpu(total: dict[str, float], result) -> None:
+    """Add a run's per-stage thread CPU times (``RunResult.cpu``) to ``total``."""
+    for k in STAGES:
+        total[k] += getattr(result.cpu, k)
+
+
 def campaign_comparison(duration_s: float | None) -> None:
     """Each run in process, then through the nodes, alternately (the machine's load drifts alike for both)."""
     cfg = bench_cfg()
@@ -81,19 +92,22 @@ def campaign_comparison(duration_s: float | None) -> None:
     prep = time.perf_counter() - t0  # setup and excitation planning: the same for both paths
     wall_in = wall_nodes = cpu_in = cpu_client = simulated = 0.0
     statuses = []
+    stage_cpu = {"in": dict.fromkeys(STAGES, 0.0), "nodes": dict.fromkeys(STAGES, 0.0)}
     t0 = time.perf_counter()
     with NodeExecutor(cfg, f"bn{uuid.uuid4().hex[:6]}") as ex:
         startup = time.perf_counter() - t0
         cpu0 = node_cpu(ex)
         for spec in runs:
             c0, t0 = time.process_time(), time.perf_counter()
-            run_in_process(setup, spec)
+            result = run_in_process(setup, spec)
             wall_in += time.perf_counter() - t0
             cpu_in += time.process_time() - c0
+            add_stage_cpu(stage_cpu["in"], result)
             c0, t0 = time.process_time(), time.perf_counter()
             result = ex(setup, spec)
             wall_nodes += time.perf_counter() - t0
             cpu_client += time.process_time() - c0
+            add_stage_cpu(stage_cpu["nodes"], result)
             simulated += result.duration_s  # the broadband run has its schedule's length
             statuses.append(ex.run_statuses())
         cpu1 = node_cpu(ex)
@@ -111,6 +125,10 @@ def campaign_comparison(duration_s: float | None) -> None:
     print("  data path in shared memory ([transport] data_shared_memory; blocks / sent as bytes because the pool "
           "was full): " + ", ".join(f"{n} {p['blocks']} / {p['fallbacks']}" for n, p in pools.items() if p and
                                     p["blocks"] + p["fallbacks"]) if any(pools.values()) else "  data path: no shared memory")
+    print("  CPU of the stages' own work (thread time in each node's library objects: the same calls on the same "
+          "data), through the nodes / in process: " + ", ".join(
+              f"{k} {stage_cpu['nodes'][k]:.2f} / {stage_cpu['in'][k]:.2f} s ({stage_cpu['nodes'][k] / stage_cpu['in'][k]:.2f}x)"
+              for k in STAGES if stage_cpu["in"][k] > 0))
     block = setup.block_size
     for node in ("platform", "meter"):
         samples = sum(s[node]["samples"] for s in statuses)

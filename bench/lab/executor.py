@@ -135,12 +135,13 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
         client.abort_all(run_id, f"run aborted by the client: {exc}")
         raise
     crest = replies["controller"].get("crest_factor")
-    times = StageTimes(excitation_platform=status["platform"]["stage_s"], meter=status["meter"]["stage_s"],
-                       estimator=status["estimator"]["stage_s"], controller=status["controller"]["stage_s"])
+    times, cpu = (StageTimes(excitation_platform=status["platform"].get(k, 0.0), meter=status["meter"].get(k, 0.0),
+                             estimator=status["estimator"].get(k, 0.0), controller=status["controller"].get(k, 0.0))
+                  for k in ("stage_s", "stage_cpu_s"))  # (a device in a node's place may not count CPU)
     ctl = status["controller"]
     control = None if ctl.get("accuracy") is None else {"schedule": ctl.get("schedule"), "accuracy": ctl["accuracy"]}
     return RunResult(spec, result, setup.duration_s, n_total, None if crest is None else np.asarray(crest), times,
-                     control)
+                     control, cpu)
 
 
 def watch(client: BenchClient, run_id: str, n_total: int, progress: Progress | None) -> dict[str, Any]:

@@ -26,7 +26,8 @@ import logging
 import threading
 import time
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -143,6 +144,9 @@ class RunRecord:
     """Full-rate samples processed so far."""
     stage_s: float = 0.0
     """Wall time spent in this node's library objects [s] (the in-process ``StageTimes`` counterpart)."""
+    stage_cpu_s: float = 0.0
+    """CPU time of the calling thread in them [s] (``time.thread_time``: the same work costs more CPU in a
+    node process than in one process, ``benchmarks/bench_nodes.py``)."""
     t_armed: float = field(default_factory=time.monotonic)
     t_start: float | None = None
     t_end: float | None = None
@@ -155,6 +159,16 @@ class RunRecord:
     @property
     def active(self) -> bool:
         return self.state.active
+
+    @contextmanager
+    def stage(self) -> Iterator[None]:
+        """Count the wall and thread CPU time of the block inside in :attr:`stage_s`, :attr:`stage_cpu_s`."""
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            yield
+        finally:
+            self.stage_s += time.perf_counter() - t0
+            self.stage_cpu_s += time.thread_time() - c0
 
     def begin(self) -> None:
         if self.state is RunState.ARMED:
@@ -177,7 +191,7 @@ class RunRecord:
         wall = None if t0 is None else (self.t_end or time.monotonic()) - t0
         return {"run_id": self.run_id, "spec": self.request.spec.name, "state": self.state.value, "error": self.error,
                 "n_total": self.request.n_total, "samples": self.samples, "stage_s": self.stage_s,
-                "wall_s": wall, **self.extra}
+                "stage_cpu_s": self.stage_cpu_s, "wall_s": wall, **self.extra}
 
 
 class Bus(Protocol):

@@ -24,7 +24,6 @@ The node uses only its drive and the six accelerometers: it never sees the platf
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,15 +87,13 @@ class ControllerNode(LoopNode):
         got["blocks"] += 1
         got["samples"] += block.n_samples
         got["last"] = block.end_sample == run.request.n_total
-        t0 = time.perf_counter()
         try:
-            ctx.program.observe(block.data)
+            with run.stage():
+                ctx.program.observe(block.data)
         except ControlAbort as exc:
-            run.stage_s += time.perf_counter() - t0
             msg = str(exc)
             self.fail(run, msg if msg.startswith(ABORT_PREFIX) else f"{ABORT_PREFIX}{msg}")
             return
-        run.stage_s += time.perf_counter() - t0
         run.samples = block.end_sample
         self._emit(run, ctx)
         if got["last"]:
@@ -116,9 +113,8 @@ class ControllerNode(LoopNode):
     def _emit(self, run: RunRecord, ctx: _Control) -> None:
         """Stream the drive the program has ready: each release in the fewest blocks of equal size of at
         most ``max_block`` samples (module docstring; the results do not depend on the block boundaries)."""
-        t0 = time.perf_counter()
-        drive = ctx.program.drive_ready()
-        run.stage_s += time.perf_counter() - t0
+        with run.stage():
+            drive = ctx.program.drive_ready()
         n_total, block = run.request.n_total, run.request.setup.block_size
         if ctx.emitted + drive.shape[1] > n_total:
             raise ValueError(f"the program drove {ctx.emitted + drive.shape[1]} samples of a run of {n_total}")

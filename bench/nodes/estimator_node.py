@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -171,12 +170,11 @@ class EstimatorRun:
             n = b - a
             acc, sen = self._take(ACCELEROMETERS, n), self._take(SENSORS, n)
             drv = self._take(DRIVE, n) if DRIVE in self.pending else None
-            t0 = time.perf_counter()
-            if drv is None:
-                self.stage.process(a, acc, sen[0], sen[1])
-            else:
-                self.stage.process(a, acc, sen[0], sen[1], phase[0], phase[1], drv[1])
-            run.stage_s += time.perf_counter() - t0
+            with run.stage():
+                if drv is None:
+                    self.stage.process(a, acc, sen[0], sen[1])
+                else:
+                    self.stage.process(a, acc, sen[0], sen[1], phase[0], phase[1], drv[1])
             self.next = b
             progressed = True
         return progressed
@@ -190,9 +188,8 @@ class EstimatorRun:
         leftovers = [name for name, held in self.pending.items() if held]
         if leftovers or self.phase_parts:
             raise RunFault(f"estimator: samples beyond the run's end on {', '.join(leftovers) or PHASE}")
-        t0 = time.perf_counter()
-        self.result = self.stage.result()
-        run.stage_s += time.perf_counter() - t0
+        with run.stage():
+            self.result = self.stage.result()
         self.publish_psd(last=True)
 
     def close(self) -> None:

@@ -13,7 +13,6 @@ block out of place on the input ends the run with an error naming the key; the n
 from __future__ import annotations
 
 import logging
-import time
 from typing import Any
 
 from bench.nodes.common import Bus, RunNode, RunRecord, RunRequest
@@ -82,13 +81,12 @@ class MeterNode(RunNode):
                 return
             run.begin()
             self.node.set_state(f"running {run.run_id}")
-            t0 = time.perf_counter()
             try:
-                outputs, phase_index = self._step.process(block.data)
+                with run.stage():
+                    outputs, phase_index = self._step.process(block.data)
             except (RuntimeError, ValueError) as exc:  # the library's own failure (e.g. the drive's start-up)
                 self.fail(run, f"meter: {exc}")
                 return
-            run.stage_s += time.perf_counter() - t0
             flag = {"last": True} if last else None
             phase = self._pubs.get("phase")
             if phase is not None and phase_index.size and phase_index[0] != self.rates.output_decimation * phase.next_sample:

@@ -112,9 +112,8 @@ class PlatformNode(LoopNode):
         last = block.end_sample == run.request.n_total
         got["last"] = last
         n = block.n_samples
-        t0 = time.perf_counter()
-        out = ctx.stage.process(block.data)
-        run.stage_s += time.perf_counter() - t0
+        with run.stage():
+            out = ctx.stage.process(block.data)
         if self.realtime:
             if ctx.t_start is None:
                 ctx.t_start = time.monotonic() - block.first_sample / run.request.setup.fs_hz

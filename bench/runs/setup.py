@@ -178,6 +178,8 @@ class RunResult:
     control: Mapping[str, Any] | None = None
     """The controller's report of a controlled run: its ``schedule`` [samples] and the ``accuracy`` it
     measured from the accelerometers (:meth:`vibration_control.ControlAccuracy.as_dict`); None open loop."""
+    cpu: StageTimes = field(default_factory=StageTimes)
+    """CPU time of each stage's thread in it [s] (``times`` is the wall time)."""
 
 
 @dataclass(frozen=True)

@@ -272,7 +272,7 @@ class BlockEncoder:
                     raise ValueError(f"meta key {k!r} is a core header field")
             extra = "," + json.dumps(dict(meta), separators=(",", ":"), allow_nan=False)[1:-1]
         text = (f'{{"seq":{_check_int(seq, "seq")},"first_sample":{_check_int(first_sample, "first_sample")}'
-                f'{self._mid}{arr.shape[1]}{self._tail}{extra}}}').encode("utf-8")
+                f'{self._mid}{arr.shape[1]}{self._tail}{extra}}}').encode()
         pad = -(PREFIX.size + len(text)) % PAYLOAD_ALIGN
         samples = memoryview(np.ascontiguousarray(arr)).cast("B")
         return b"".join((PREFIX.pack(MAGIC, SCHEMA_VERSION, len(text) + pad), text, b" " * pad, samples))

@@ -109,6 +109,9 @@ def test_run_through_nodes_equals_in_process(bench_a, name):
     assert sum(done) == result.n_samples == round(planned.duration_s * setup.fs_hz)
     assert result.n_samples == (60000 if name == "single_y" else 420000)
     assert result.times.excitation_platform > 0 and result.times.meter > 0 and result.times.estimator > 0
+    for r in (result, local):  # each stage's thread CPU, a part of its wall time (1 % for the clocks' ticks)
+        for k in ("controller", "excitation_platform", "meter", "estimator"):
+            assert 0 < getattr(r.cpu, k) <= 1.01 * getattr(r.times, k) + 0.02, k
     if name == "table2_4":
         assert result.estimate.n_delta_phi > 0 and np.isfinite(result.estimate.delta_phi_rms_rad)
     else:

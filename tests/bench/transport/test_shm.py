@@ -66,7 +66,7 @@ def test_blocks_arrive_whole_and_in_order_through_shared_memory(data_path, bench
     got, counters = _stream(data_path, bench, pool, blocks, hold)
     for who in ("node", "plain"):
         assert [b.seq for b in got[who]] == list(range(len(blocks))), who
-        for sent, blk in zip(blocks, got[who]):
+        for sent, blk in zip(blocks, got[who], strict=True):
             np.testing.assert_array_equal(blk.data, sent)  # bit for bit
     for c in counters:
         assert c.gaps == 0 and c.rejected_total == 0
