@@ -196,62 +196,33 @@ def encode_block(
     ValueError
         for any other invalid argument, naming it.
     """
-    arr = np.asarray(data, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ValueError(f"block data must have shape (n_channels >= 1, n_samples >= 1), got {arr.shape}")
-    channels = _check_names(channels, "channels")
-    units = _check_names(units, "units")
-    if len(channels) != arr.shape[0] or len(units) != arr.shape[0]:
-        raise ValueError(f"{arr.shape[0]} rows of data need as many channels and units, "
-                         f"got {len(channels)} channels and {len(units)} units")
-    if len(set(channels)) != len(channels) or not all(channels):
-        raise ValueError(f"channel names must be unique and non-empty, got {channels!r}")
-    if not (isinstance(fs_hz, int | float) and math.isfinite(fs_hz) and fs_hz > 0):
-        raise ValueError(f"fs_hz must be finite and > 0, got {fs_hz!r}")
-    if not all_finite(arr):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise BlockError(Fault.NON_FINITE, f"sample {bad[1]} of channel {channels[bad[0]]!r} is {arr[tuple(bad)]}")
-    header: dict[str, Any] = {
-        "seq": _check_int(seq, "seq"),
-        "first_sample": _check_int(first_sample, "first_sample"),
-        "fs_hz": float(fs_hz),
-        "n_channels": int(arr.shape[0]),
-        "n_samples": int(arr.shape[1]),
-        "dtype": DTYPE,
-        "channels": list(channels),
-        "units": list(units),
-        "stream_id": str(stream_id),
-        "stream": str(stream),
-        "producer": str(producer),
-    }
-    for k, v in (meta or {}).items():
-        if k in CORE_FIELDS:
-            raise ValueError(f"meta key {k!r} is a core header field")
-        header[k] = v
-    text = json.dumps(header, separators=(",", ":"), allow_nan=False).encode("utf-8")
-    pad = -(PREFIX.size + len(text)) % PAYLOAD_ALIGN
-    text += b" " * pad
-    # One copy of the samples: join reads the (contiguous, little-endian) array's buffer directly.
-    samples = memoryview(np.ascontiguousarray(arr, dtype=DTYPE)).cast("B")
-    return b"".join((PREFIX.pack(MAGIC, SCHEMA_VERSION, len(text)), text, samples))
+    return BlockEncoder(fs_hz=fs_hz, channels=channels, units=units, stream_id=stream_id, stream=stream,
+                        producer=producer).encode(data, seq=seq, first_sample=first_sample, meta=meta)
 
 
 class BlockEncoder:
     """:func:`encode_block` for one stream, whose constant fields are checked and serialised once.
 
-    ``encode(data, seq=..., first_sample=..., meta=...)`` gives the same bytes as :func:`encode_block`
-    with this encoder's ``fs_hz``, ``channels``, ``units``, ``stream_id``, ``stream`` and ``producer``
-    (tested byte for byte), at half its cost for a feedback-loop block (6 x 3000): a publisher encodes
-    every block, so the per-block checks of the constants and their JSON were a third of its time.
+    ``encode(data, seq=..., first_sample=..., meta=...)`` is :func:`encode_block` with this encoder's
+    ``fs_hz``, ``channels``, ``units``, ``stream_id``, ``stream`` and ``producer``: a publisher encodes
+    every block, and the checks of the constants and their JSON were a third of its cost for a
+    feedback-loop block (6 x 3000: 50 -> 37 us).
     """
 
     def __init__(self, *, fs_hz: float, channels: Sequence[str], units: Sequence[str], stream_id: str = "",
                  stream: str = "", producer: str = ""):
-        # The constants' checks and their serialisation are encode_block's own (a one-sample block).
-        encode_block(np.zeros((len(channels), 1)), seq=0, first_sample=0, fs_hz=fs_hz, channels=channels,
-                     units=units, stream_id=stream_id, stream=stream, producer=producer)
-        self.channels = tuple(channels)
-        self.n_channels = len(self.channels)
+        channels = _check_names(channels, "channels")
+        units = _check_names(units, "units")
+        if len(units) != len(channels):
+            raise ValueError(f"{len(channels)} channels need as many units, got {len(units)} units")
+        if len(set(channels)) != len(channels) or not all(channels):
+            raise ValueError(f"channel names must be unique and non-empty, got {channels!r}")
+        if not (isinstance(fs_hz, int | float) and math.isfinite(fs_hz) and fs_hz > 0):
+            raise ValueError(f"fs_hz must be finite and > 0, got {fs_hz!r}")
+        self.channels = channels
+        self.n_channels = len(channels)
+        # The header's constant parts, in the layout's key order (seq, first_sample, fs_hz, n_channels,
+        # n_samples, dtype, channels, units, stream_id, stream, producer, then the meta keys).
         dump = lambda v: json.dumps(v, separators=(",", ":"), allow_nan=False)  # noqa: E731
         self._mid = f',"fs_hz":{dump(float(fs_hz))},"n_channels":{self.n_channels},"n_samples":'
         self._tail = "," + dump({"dtype": DTYPE, "channels": list(channels), "units": list(units),
@@ -260,8 +231,11 @@ class BlockEncoder:
     def encode(self, data: np.ndarray, *, seq: int, first_sample: int, meta: Mapping[str, Any] | None = None) -> bytes:
         """One block (the arguments and errors of :func:`encode_block`)."""
         arr = np.asarray(data, dtype=np.float64)
-        if arr.ndim != 2 or arr.shape[0] != self.n_channels or arr.shape[1] < 1:
-            raise ValueError(f"block data must have shape ({self.n_channels}, n_samples >= 1), got {arr.shape}")
+        if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+            raise ValueError(f"block data must have shape (n_channels >= 1, n_samples >= 1), got {arr.shape}")
+        if arr.shape[0] != self.n_channels:
+            raise ValueError(f"{arr.shape[0]} rows of data need as many channels and units, "
+                             f"got {self.n_channels} channels and {self.n_channels} units")
         if not all_finite(arr):
             bad = np.argwhere(~np.isfinite(arr))[0]
             raise BlockError(Fault.NON_FINITE, f"sample {bad[1]} of channel {self.channels[bad[0]]!r} is {arr[tuple(bad)]}")
@@ -274,6 +248,7 @@ class BlockEncoder:
         text = (f'{{"seq":{_check_int(seq, "seq")},"first_sample":{_check_int(first_sample, "first_sample")}'
                 f'{self._mid}{arr.shape[1]}{self._tail}{extra}}}').encode()
         pad = -(PREFIX.size + len(text)) % PAYLOAD_ALIGN
+        # One copy of the samples: join reads the (contiguous, little-endian) array's buffer directly.
         samples = memoryview(np.ascontiguousarray(arr)).cast("B")
         return b"".join((PREFIX.pack(MAGIC, SCHEMA_VERSION, len(text) + pad), text, b" " * pad, samples))
 

@@ -186,8 +186,19 @@ def test_all_finite_finds_one_bad_sample_and_survives_an_overflowing_sum(bad):
     assert not all_finite(y)
 
 
+def _reference_bytes(data, seq, first, meta, fs_hz, channels, units, stream_id, stream, producer):
+    """The documented layout, written out independently of the codec: prefix, the header as one JSON
+    object in the documented key order, space padding to a multiple of 8, the samples."""
+    header = {"seq": int(seq), "first_sample": int(first), "fs_hz": float(fs_hz), "n_channels": data.shape[0],
+              "n_samples": data.shape[1], "dtype": "<f8", "channels": list(channels), "units": list(units),
+              "stream_id": stream_id, "stream": stream, "producer": producer, **(meta or {})}
+    text = json.dumps(header, separators=(",", ":")).encode()
+    text += b" " * (-(10 + len(text)) % 8)
+    return struct.pack("<4sHI", MAGIC, SCHEMA_VERSION, len(text)) + text + data.astype("<f8").tobytes()
+
+
 @pytest.mark.parametrize("case", range(6))
-def test_block_encoder_gives_encode_blocks_bytes(case):
+def test_block_encoder_and_encode_block_write_the_documented_bytes(case):
     rng = np.random.default_rng(case)
     n_ch = int(rng.integers(1, 9))
     channels = [f"c{k}\u00b5" if case % 2 else f"ch_{k}" for k in range(n_ch)]
@@ -200,8 +211,10 @@ def test_block_encoder_gives_encode_blocks_bytes(case):
         meta = [None, {}, {"run_id": "r1"}, {"run_id": "r1", "last": True, "tag": "t\u00e9"},
                 {"x": [1.5, 2]}][k]
         seq, first = np.int64(k), int(rng.integers(0, 2**40))
-        assert enc.encode(data, seq=seq, first_sample=first, meta=meta) == \
-            encode_block(data, seq=seq, first_sample=first, meta=meta, **const)
+        want = _reference_bytes(data, seq, first, meta, **const)
+        assert enc.encode(data, seq=seq, first_sample=first, meta=meta) == want
+        assert encode_block(data, seq=seq, first_sample=first, meta=meta, **const) == want
+        assert np.array_equal(decode_block(want).data, data)
 
 
 def test_block_encoder_rejects_what_encode_block_rejects():
@@ -209,7 +222,7 @@ def test_block_encoder_rejects_what_encode_block_rejects():
     with pytest.raises(BlockError, match="channel 'acc_y'") as info:
         enc.encode(np.array([[0.0, 0], [0, np.inf], [0, 0]]), seq=0, first_sample=0)
     assert info.value.fault == Fault.NON_FINITE
-    for bad, match in [(dict(data=np.zeros((2, 4))), "shape"), (dict(data=np.zeros((3, 0))), "shape"),
+    for bad, match in [(dict(data=np.zeros((2, 4))), "channels and units"), (dict(data=np.zeros((3, 0))), "shape"),
                        (dict(seq=-1), "seq"), (dict(first_sample=1.5), "first_sample"),
                        (dict(meta={"stream": "x"}), "core header")]:
         kw = {"data": np.zeros((3, 4)), "seq": 0, "first_sample": 0, **bad}
