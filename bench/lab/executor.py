@@ -135,9 +135,12 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
         client.abort_all(run_id, f"run aborted by the client: {exc}")
         raise
     crest = replies["controller"].get("crest_factor")
-    times, cpu = (StageTimes(excitation_platform=status["platform"].get(k, 0.0), meter=status["meter"].get(k, 0.0),
-                             estimator=status["estimator"].get(k, 0.0), controller=status["controller"].get(k, 0.0))
-                  for k in ("stage_s", "stage_cpu_s"))  # (a device in a node's place may not count CPU)
+    times = StageTimes(excitation_platform=status["platform"]["stage_s"], meter=status["meter"]["stage_s"],
+                       estimator=status["estimator"]["stage_s"], controller=status["controller"]["stage_s"])
+    # stage_cpu_s is optional: a device in a node's place may not count CPU (0 then)
+    cpu = StageTimes(**{k: status[n].get("stage_cpu_s", 0.0) for k, n in
+                        (("excitation_platform", "platform"), ("meter", "meter"), ("estimator", "estimator"),
+                         ("controller", "controller"))})
     ctl = status["controller"]
     control = None if ctl.get("accuracy") is None else {"schedule": ctl.get("schedule"), "accuracy": ctl["accuracy"]}
     return RunResult(spec, result, setup.duration_s, n_total, None if crest is None else np.asarray(crest), times,

@@ -45,7 +45,7 @@ RUN_RECORD = _object("run record", {
     "n_total": {"type": "integer", "description": "samples of the run per full-rate stream"},
     "samples": {"type": "integer", "description": "full-rate samples processed so far"},
     "stage_s": {"type": "number", "description": "wall time in the node's library objects [s]"},
-    "stage_cpu_s": {"type": "number", "description": "CPU time of the calling thread in them [s]"},
+    "stage_cpu_s": {"type": "number", "description": "thread CPU time in the node's library objects [s] (optional)"},
     "wall_s": NUMBER_OR_NULL,
     "published": {"type": "object", "additionalProperties": {"type": "integer"},
                   "description": "samples published per output stream name (producers)"},
