@@ -405,8 +405,8 @@ class ExperimentsParams:
     block_size: int = param(
         24000, "-",
         "Samples per block through the chain (1 s: the node processes' cost is per block); results do not depend "
-        "on it (a test). The controller's feedback loop (controller/drive, platform/accelerometers) runs in "
-        "smaller blocks when its lead ([controller] lead_s) is shorter than [transport] drive_lead_blocks blocks.",
+        "on it (a test). The controller's feedback loop (controller/drive, platform/accelerometers) cuts a "
+        "block short where a closed-loop program must observe before it computes its next drive.",
     )
     discard_s: float = param(
         3.0, "s",

@@ -13,7 +13,7 @@ Use (e.g. in a controller node between the leg accelerometers and the coils' dri
     program = table2_program(spec, grid, measured_periods=3, seed=run_seed)   # or broadband_program(...)
     ctl = Controller(program, ControllerParams(), fs_hz, casing_from_legs)    # R of Eq. 30, 6x6
     while not done:
-        send(ctl.drive_ready())          # (6, m) coil current commands [A], m may be 0
+        send(ctl.drive_ready(ahead))     # (6, m) coil current commands [A], m may be 0
         ctl.observe(legs)                # (6, n) leg accelerometers [m/s^2], any n; raises ControlAbort
     ctl.accuracy().as_dict()             # per direction RMS line error, worst 1/6-octave band, SNR, ...
 
@@ -27,8 +27,10 @@ instead, with the same pre-test and the same node interface::
 
 ``ctl.n_total`` is the run's length [samples] and ``ctl.schedule`` where its segments begin (pre-test,
 ramp, control, measurement, end; the measurement segment is what an estimator analyses). The drive runs
-``ControllerParams.lead_s`` ahead of the accelerometer samples observed; a later run on the same set-up
-may pass ``pretest=earlier.pretest_result`` and skip its pre-test.
+``ControllerParams.lead_s`` ahead of the accelerometer samples observed, and up to ``ahead`` samples ahead
+where it is already determined (``ctl.drive_known_until``; ``ctl.next_unlock`` is how far the controller
+must observe before it can compute more); a later run on the same set-up may pass
+``pretest=earlier.pretest_result`` and skip its pre-test.
 """
 
 from vibration_control.controller import (

@@ -157,7 +157,29 @@ class LegObserver:
     _r: np.ndarray
     _released: int
     _observed: int
+    _lead: int
+    n_total: int
     aborted: ControlAbort | None
+
+    @property
+    def drive_known_until(self) -> int:
+        """The first drive sample not yet determined [samples] (``n_total`` once the whole drive is): the
+        start of the next drive change, which waits for the samples up to :attr:`next_unlock`."""
+        raise NotImplementedError
+
+    @property
+    def next_unlock(self) -> int | None:
+        """How many accelerometer samples must have been observed before more drive is determined
+        [samples], or None once the whole drive is (or after an abort)."""
+        raise NotImplementedError
+
+    def _release_stop(self, ahead: int) -> int:
+        """Where the next release ends: ``lead`` past the observed samples, and up to ``ahead`` [samples]
+        past them where the drive is already determined (it does not depend on anything not yet
+        observed, so releasing it early changes no sample of it)."""
+        if isinstance(ahead, bool) or not isinstance(ahead, (int, np.integer)) or ahead < 0:
+            raise ValueError(f"ahead must be a non-negative whole number of samples, got {ahead!r}")
+        return min(self.n_total, self.drive_known_until, self._observed + max(self._lead, int(ahead)))
 
     def observe(self, legs: np.ndarray) -> None:
         """The next leg accelerometer samples (6, n) [m/s^2], any n >= 0; raises :class:`ControlAbort`
@@ -427,15 +449,30 @@ class Controller(LegObserver):
         self._next_change = 0
 
     # ------------------------------------------------------------------ drive
-    def drive_ready(self) -> np.ndarray:
-        """Every drive sample computable now (6, m) [A], in order; m may be 0.
+    @property
+    def drive_known_until(self) -> int:
+        if self._next_change < len(self._changes):
+            return int(self._changes[self._next_change].start)
+        return self.n_total
 
-        Concatenated over all calls this is the drive signal, the same whatever the block sizes given
-        to :meth:`observe`. After an abort nothing more is released.
+    @property
+    def next_unlock(self) -> int | None:
+        if self.aborted is not None or self._next_change >= len(self._changes):
+            return None
+        return int(self._due[self._next_change])
+
+    def drive_ready(self, ahead: int = 0) -> np.ndarray:
+        """The next drive samples (6, m) [A], in order; m may be 0.
+
+        Every sample up to ``lead_s`` past the accelerometer samples observed, and further, up to ``ahead``
+        samples past them, where the drive is already determined (:attr:`drive_known_until`: within a
+        change's frozen periods; the release of the drive a lab controller has in its output buffer).
+        Concatenated over all calls this is the drive signal, the same whatever ``ahead`` and whatever the
+        block sizes given to :meth:`observe`. After an abort nothing more is released.
         """
         if self.aborted is not None:
             return np.zeros((N_CHANNELS, 0))
-        stop = min(self.n_total, self._observed + self._lead)
+        stop = self._release_stop(ahead)
         start = self._released
         if stop <= start:
             return np.zeros((N_CHANNELS, 0))
@@ -455,8 +492,7 @@ class Controller(LegObserver):
             s = e
         self._released = stop
         for k in [k for k in self._waves if self._bounds[k + 1] <= stop]:
-            del self._waves[k]
-            self._drives.pop(k, None)
+            del self._waves[k]  # (its drive spectrum stays until its windows are measured)
         return out
 
     def _compute_change(self, k: int) -> None:
@@ -559,6 +595,8 @@ class Controller(LegObserver):
             self._acc_periods += 1
         if w.update:
             self._secant_update(self._drives[w.change], y.T)
+        for k in [k for k in self._drives if k < w.change]:
+            del self._drives[k]
 
     def _secant_update(self, d: np.ndarray, y: np.ndarray) -> None:
         """Per line the recursive-least-squares step for drive d and response y (n_lines, 6).

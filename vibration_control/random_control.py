@@ -244,6 +244,7 @@ class RandomController(LegObserver):
         self._A = self._target.copy()  # the requested response SDM at full level
         self._Z: np.ndarray | None = None
         self._factors: dict[int, np.ndarray] = {}  # version -> drive SDM factor at its level
+        self._versions_set = 0  # versions whose drive SDM factor has been computed
         self._frames: dict[int, np.ndarray] = {}  # frame index -> windowed frame (6, N)
         self._win_i = 0
         self._states: dict[int, _WindowState] = {}
@@ -298,15 +299,33 @@ class RandomController(LegObserver):
         return w.start + self._ne + (w.n_avg - 1) * self._hope
 
     # ------------------------------------------------------------------ drive
-    def drive_ready(self) -> np.ndarray:
-        """Every drive sample computable now (6, m) [A], in order; m may be 0 (nothing after an abort).
+    @property
+    def drive_known_until(self) -> int:
+        v = self._versions_set
+        if v < len(self._versions):  # frame j covers [s0 + j hop, s0 + (j + 2) hop): before its first frame
+            return int(self._s0 + self._first_frames[v] * self._hop)  # only older versions' frames sound
+        return self.n_total
 
-        Concatenated over all calls this is the drive signal, the same whatever the block sizes given
-        to :meth:`observe`.
+    @property
+    def next_unlock(self) -> int | None:
+        v = self._versions_set
+        if self.aborted is not None or v >= len(self._versions):
+            return None
+        if v == 0:
+            return self._n_pre  # the first drive SDM comes from the pre-test
+        return next(self._window_end(w) for w in self._windows if w.update and w.version == v - 1)
+
+    def drive_ready(self, ahead: int = 0) -> np.ndarray:
+        """The next drive samples (6, m) [A], in order; m may be 0 (nothing after an abort).
+
+        Every sample up to ``lead_s`` past the accelerometer samples observed, and further, up to ``ahead``
+        samples past them, where the drive is already determined (:attr:`drive_known_until`: the frames of
+        drive SDMs already computed). Concatenated over all calls this is the drive signal, the same
+        whatever ``ahead`` and whatever the block sizes given to :meth:`observe`.
         """
         if self.aborted is not None:
             return np.zeros((N_CHANNELS, 0))
-        stop = min(self.n_total, self._observed + self._lead)
+        stop = self._release_stop(ahead)
         start = self._released
         if stop <= start:
             return np.zeros((N_CHANNELS, 0))
@@ -349,6 +368,7 @@ class RandomController(LegObserver):
         s = np.sqrt(d_new)
         a_d = np.transpose(rho_d, (2, 0, 1)) * s[:, :, None] * s[:, None, :]
         self._factors[version] = np.sqrt(lam) * (self._Z @ psd_factor(a_d))
+        self._versions_set = version + 1
 
     # ------------------------------------------------------------------ measurement
     @property

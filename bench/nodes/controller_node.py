@@ -8,11 +8,13 @@ The shaker controller of the bench, a node of its own between ``platform/acceler
 1. streams the drive the program has ready at once: its lead frames, which start the run (the controller
    is the source of the graph's start order, armed last);
 2. feeds every accelerometer block that comes back to the program (``observe``) and streams the drive
-   that has become ready, each release in the fewest blocks of equal size of at most ``block_size``
-   samples and at most the program's lead (its first release) / ``[transport] drive_lead_blocks``: so
-   that many blocks of the loop are in flight at once, and the platform works on one while the controller
-   observes another (a closed-loop program's lead, ``[controller] lead_s``, is shorter than a block
-   at the default block size; an open-loop program's is ``drive_lead_blocks`` blocks);
+   that has become ready: up to ``[transport] drive_lead_blocks`` blocks of ``block_size`` past the
+   samples observed wherever the drive is already determined (an open-loop program's always is; a
+   closed-loop program's within a drive's frozen periods), and never less than the program's lead
+   (``[controller] lead_s``) past them. It goes in blocks cut on the ``block_size`` grid and at the
+   program's next unlock (``next_unlock``: the sample up to which the program must observe before it
+   can compute its next drive). So the loop carries 1 s blocks, about two in flight, and at each drive
+   change the platform computes the lead past the unlock while the controller computes the new drive;
 3. once every accelerometer sample of the run is observed, reports ``done`` with the program's
    ``accuracy`` and ``schedule`` in its run status.
 
@@ -48,8 +50,6 @@ class _Control:
     program: Program
     pubs: dict[str, Any] = field(default_factory=dict)
     emitted: int = 0
-    max_block: int = 0
-    """Largest drive block [samples], fixed by the first release (the lead frames)."""
 
 
 class ControllerNode(LoopNode):
@@ -111,24 +111,25 @@ class ControllerNode(LoopNode):
                            f"{run.samples} of {run.request.n_total} ([transport] drive_wait_s)")
 
     def _emit(self, run: RunRecord, ctx: _Control) -> None:
-        """Stream the drive the program has ready: each release in the fewest blocks of equal size of at
-        most ``max_block`` samples (module docstring; the results do not depend on the block boundaries)."""
+        """Stream the drive the program has ready, up to ``drive_lead_blocks`` blocks past the observed
+        samples, in blocks cut on the ``block_size`` grid and at the program's next unlock (module
+        docstring; the results do not depend on the block boundaries)."""
+        n_total, grid = run.request.n_total, run.request.setup.block_size
         with run.stage():
-            drive = ctx.program.drive_ready()
-        n_total, block = run.request.n_total, run.request.setup.block_size
+            drive = ctx.program.drive_ready(self.node.params.drive_lead_blocks * grid)
         if ctx.emitted + drive.shape[1] > n_total:
             raise ValueError(f"the program drove {ctx.emitted + drive.shape[1]} samples of a run of {n_total}")
+        unlock = ctx.program.next_unlock
         pub = ctx.pubs["drive"]
-        m = drive.shape[1]
-        if not ctx.max_block and m:
-            ctx.max_block = max(1, min(block, -(-m // self.node.params.drive_lead_blocks)))
-        parts = -(-m // max(ctx.max_block, 1))
-        for k in range(parts):
-            i, j = k * m // parts, (k + 1) * m // parts
-            a, n = ctx.emitted, j - i
-            pub.put(np.ascontiguousarray(drive[:, i:j]), meta={"last": True} if a + n == n_total else None)
-            ctx.emitted += n
+        start, end = ctx.emitted, ctx.emitted + drive.shape[1]
+        a = start
+        while a < end:
+            b = min(end, (a // grid + 1) * grid)
+            if unlock is not None and a < unlock < b:
+                b = unlock  # the controller observes up to here while the platform computes the rest
+            pub.put(np.ascontiguousarray(drive[:, a - start:b - start]), meta={"last": True} if b == n_total else None)
             run.extra["blocks"] += 1
+            a = ctx.emitted = b
         run.extra["published"] = {name: p.samples for name, p in ctx.pubs.items()}
 
 

@@ -212,8 +212,9 @@ class EstimatorNode(RunNode):
                 lay.node, lay.name, expected_channels=list(lay.channels), expected_fs=rates.of(lay),
                 on_block=lambda block, lay=lay: self._on_block(lay, block), on_gap=self._on_gap,
                 accept=self.belongs,
-                # the meter's streams come in block_size blocks; the loop's accelerometers in small ones
-                **({"capacity": node.params.grid_subscriber_capacity} if lay.node == "meter" else {}))
+                # every input comes in blocks of at most block_size (the loop's accelerometers cut at the
+                # controller's unlocks too)
+                capacity=node.params.grid_subscriber_capacity)
         node.add_command("result", self._cmd_result)
         node.add_queryable(RESULT_STREAM, lambda payload: self._result_bytes(payload.get("run_id"),
                                                                              payload.get("part")))

@@ -241,8 +241,8 @@ GRAPH = Graph(
                "the six voice-coil current commands i_cmd, the platform's only input; the controller streams "
                "them ahead of the accelerometer samples it has observed",
                consumers=("platform",), rerun=((bp.COIL_DRIVE, 0, 6),),
-               block="at most block_size, and at most the program's lead / `[transport] drive_lead_blocks` "
-                     "(closed loop: 0.25 s / 2)"),
+               block="at most block_size, cut on the block_size grid and, in a closed-loop run, at each sample "
+                     "up to which the controller must observe before it computes its next drive"),
         Stream("platform", "casing", CASING_AXES, CASING_UNITS, Rate.FULL,
                "casing motion a0 at the meter origin, physical: the meter's input",
                consumers=("meter",), rerun=((bp.CASING_LINEAR, 0, 3), (bp.CASING_ANGULAR, 3, 6))),

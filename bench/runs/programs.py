@@ -1,7 +1,10 @@
 """The controller's program of one run: what drive the controller node streams, and when.
 
-A program has the interface of the closed-loop controller (``vibration_control``): ``drive_ready()``
-gives every drive sample computable now, ``(6, m)`` coil current commands [A] (``m`` may be 0);
+A program has the interface of the closed-loop controller (``vibration_control``): ``drive_ready(ahead)``
+gives the next drive samples, ``(6, m)`` coil current commands [A] (``m`` may be 0): those up to its lead
+past the observed accelerometer samples, and up to ``ahead`` past them where the drive is already
+determined; ``next_unlock`` is how many accelerometer samples must be observed before more drive is
+(None: no more waits);
 ``observe(legs)`` takes the next ``(6, n)`` block of leg accelerometer readings [m/s^2], any ``n``;
 ``n_total`` is the run's length [samples]; ``schedule`` says where its segments begin [samples];
 ``accuracy()`` reports what the controller reached (None for an open-loop program).
@@ -65,7 +68,9 @@ class Program(Protocol):
 
     n_total: int
 
-    def drive_ready(self) -> np.ndarray: ...
+    def drive_ready(self, ahead: int = 0) -> np.ndarray: ...
+    @property
+    def next_unlock(self) -> int | None: ...
     def observe(self, legs: np.ndarray) -> None: ...
     def accuracy(self) -> Mapping | None: ...
 
@@ -105,8 +110,12 @@ class OpenLoopProgram:
         self.emitted = 0
         self.observed = 0
 
-    def drive_ready(self) -> np.ndarray:
-        m = min(self.n_total, self.observed + self.lead) - self.emitted
+    next_unlock = None
+    """Its drive depends on nothing it observes."""
+
+    def drive_ready(self, ahead: int = 0) -> np.ndarray:
+        """The next drive samples (6, m) [A]: up to ``max(lead, ahead)`` past the observed ones."""
+        m = min(self.n_total, self.observed + max(self.lead, ahead)) - self.emitted
         if m <= 0:
             return np.zeros((6, 0))
         self.emitted += m
@@ -232,8 +241,12 @@ class ClosedLoopProgram:
         self.n_total = controller.n_total
         self.schedule = controller.schedule
 
-    def drive_ready(self) -> np.ndarray:
-        return self.controller.drive_ready()
+    def drive_ready(self, ahead: int = 0) -> np.ndarray:
+        return self.controller.drive_ready(ahead)
+
+    @property
+    def next_unlock(self) -> int | None:
+        return self.controller.next_unlock
 
     def observe(self, legs: np.ndarray) -> None:
         self.controller.observe(legs)

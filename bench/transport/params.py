@@ -123,8 +123,8 @@ class TransportParams:
     subscriber_capacity: int = param(64, "-", "Blocks buffered between zenoh and a subscriber's drain thread.")
     grid_subscriber_capacity: int = param(
         8, "-",
-        "The same for the streams cut on the block_size grid (the meter's input and outputs): 8 s a consumer "
-        "may lag behind at 1 s blocks. With 64, the estimator held a minute of accelerometer samples while the "
+        "The same for the streams in blocks of at most block_size (the meter's input and outputs, the "
+        "estimator's inputs): 8 s a consumer may lag behind at 1 s blocks. With 64, the estimator held a minute of accelerometer samples while the "
         "meter caught up, and its peak memory grew with the run's length.",
     )
     max_block_bytes: int = param(
@@ -261,10 +261,12 @@ class TransportParams:
     )
     drive_lead_blocks: int = param(
         2, "-",
-        "Controller node: blocks of drive an open-loop program streams ahead of the accelerometer samples it has "
-        "observed (its output buffer; the first ones are the run's lead frames); a closed-loop program's drive "
-        "goes in blocks of at most its lead / this, so that this many blocks of the loop are in flight and the "
-        "platform computes one while the controller observes another.",
+        "Controller node: block_size blocks of drive it streams ahead of the accelerometer samples it has "
+        "observed, wherever the program's drive is already determined (its output buffer; an open-loop "
+        "program's first ones are the run's lead frames; a closed-loop program's drive within its frozen "
+        "periods, and at least [controller] lead_s ahead), so that the platform computes one block while the "
+        "controller observes another. With the closed loop's 0.25 s blocks instead (before stop 17) the loop "
+        "carried 8x the messages, each about 1 ms of CPU through the nodes.",
     )
     drive_wait_s: float = param(
         30.0, "s",

@@ -88,6 +88,54 @@ def run_closed_loop(ctl, plant: Plant, block: int, record_drive: bool = False):
     return np.concatenate(drive, axis=1) if record_drive else None
 
 
+def run_ahead(ctl, plant: Plant, block: int, ahead: int) -> tuple[np.ndarray, int]:
+    """Run ``ctl`` against ``plant`` as the controller node does, releasing with ``drive_ready(ahead)`` and
+    observing in blocks of at most ``block`` samples; the drive. On every release it checks the release
+    contract: never past :attr:`drive_known_until`, always the lead past the observed samples, up to
+    ``ahead`` past them unless the program waits for an unlock that lies ahead of the observed samples and
+    at least the lead before the drive it unlocks (so the platform can compute while the controller
+    computes). Returns the drive and the longest release [samples]."""
+    lead = ctl._lead
+    pending = np.zeros((6, 0))
+    drive = []
+    released = observed = 0
+    while True:
+        d = ctl.drive_ready(ahead)
+        released += d.shape[1]
+        drive.append(d)
+        assert released <= ctl.drive_known_until <= ctl.n_total
+        assert released >= min(ctl.n_total, observed + lead)
+        if released < min(ctl.n_total, observed + max(lead, ahead)):
+            unlock = ctl.next_unlock
+            assert unlock is not None and observed < unlock <= ctl.drive_known_until - lead
+        pending = np.concatenate([pending, d], axis=1) if pending.shape[1] else d
+        if pending.shape[1] == 0:
+            break
+        take, pending = pending[:, :block], pending[:, block:]
+        ctl.observe(plant.process(take))
+        observed += take.shape[1]
+    assert ctl.next_unlock is None and released == ctl.n_total
+    return np.concatenate(drive, axis=1), max(d.shape[1] for d in drive)
+
+
+def assert_drive_independent_of_the_release(make_controller, fs_hz: float, iterations: int) -> None:
+    """The drive a controller (``make_controller(plant)``) plays into the same plant is bit-identical
+    whether it releases only its lead ahead of the observed samples or up to 2 s or 7 s ahead where the
+    drive is already determined (:func:`run_ahead`, blocks of 1 s and 0.3 s), after ``iterations``
+    corrections in each; and it did release further ahead than its lead."""
+    plant = Plant(scaled_platform(seed=3), fs_hz)
+    ctl = make_controller(plant)
+    reference = run_closed_loop(ctl, plant, 240, record_drive=True)
+    assert ctl.iterations == iterations
+    for ahead_s, block_s in ((2.0, 1.0), (7.0, 0.3)):
+        plant = Plant(scaled_platform(seed=3), fs_hz)
+        ctl = make_controller(plant)
+        drive, longest = run_ahead(ctl, plant, int(block_s * fs_hz), int(ahead_s * fs_hz))
+        assert ctl.iterations == iterations
+        assert longest == int(ahead_s * fs_hz) > ctl._lead
+        np.testing.assert_array_equal(drive, reference)
+
+
 def shaker_spec(scale_db: float = 0.0, **direction) -> ControlSpec:
     """A six-direction spec shaped like a shaker test: rising to a plateau, rolling off at the top."""
     g = 10.0 ** (scale_db / 10.0)

@@ -10,6 +10,7 @@ from tests.vibration_control.harness import (
     PLATFORMS,
     Plant,
     assert_drive_independent_of_block_size,
+    assert_drive_independent_of_the_release,
     assert_on_target,
     run_closed_loop,
     scaled_platform,
@@ -124,6 +125,13 @@ def test_drive_is_independent_of_the_observe_block_size():
     prog = table2_program(shaker_spec(), GRID, measured_periods=2, seed=2)
     params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
     assert_drive_independent_of_block_size(lambda plant: Controller(prog, params, FS, plant.casing_matrix), FS, 4)
+
+
+def test_releasing_determined_drive_early_changes_no_sample_of_it():
+    prog = broadband_program(shaker_spec(), GRID, n_realisations=6, transient_periods=3, measured_periods=2,
+                             seed=5)
+    assert_drive_independent_of_the_release(lambda plant: Controller(prog, ControllerParams(), FS,
+                                                                     plant.casing_matrix), FS, 10)
 
 
 def test_broadband_drive_is_independent_of_the_block_size_across_updates_and_realisations():

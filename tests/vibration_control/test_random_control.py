@@ -13,6 +13,7 @@ from tests.vibration_control.harness import (
     PLATFORMS,
     Plant,
     assert_drive_independent_of_block_size,
+    assert_drive_independent_of_the_release,
     assert_on_target,
     run_closed_loop,
     scaled_platform,
@@ -159,6 +160,12 @@ def test_drive_is_independent_of_the_observe_block_size():
     prog = random_program(shaker_spec(), measured_s=30.0, seed=2, coherences=(Coherence("y", "z", 0.5),))
     params = ControllerParams(lead_s=10.0)  # a lead of 24 000 samples, so 24 000-sample blocks can flow
     assert_drive_independent_of_block_size(lambda plant: RandomController(prog, params, FS, plant.casing_matrix), FS, 6)
+
+
+def test_releasing_determined_drive_early_changes_no_sample_of_it():
+    prog = random_program(shaker_spec(), measured_s=30.0, seed=2, coherences=(Coherence("y", "z", 0.5),))
+    assert_drive_independent_of_the_release(
+        lambda plant: RandomController(prog, ControllerParams(), FS, plant.casing_matrix), FS, 6)
 
 
 def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
