@@ -265,7 +265,9 @@ class Node:
                     data = open_session(self.params, self.bench, mode="client", connect=[self.data_endpoint],
                                         zid=zid, data_path=True)
                     if self.params.data_shared_memory:
-                        self._shm = ShmPool(self.params.data_shm_pool_mib * 2**20, owner=f"node {self.name}")
+                        self._shm = ShmPool(self.params.data_shm_pool_mib * 2**20, owner=f"node {self.name}",
+                                            wait_s=self.params.data_shm_wait_s,
+                                            poll_s=self.params.data_shm_wait_poll_s)
                 self._data = stack.enter_context(data)
             stack.callback(self._close_streams)
             status = QueryServer(self._session, keys.status(self.bench, self.name), self._serve_status,

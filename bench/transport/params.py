@@ -21,7 +21,7 @@ _SECONDS = (
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
     "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
     "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s", "heartbeat_s", "hung_after_s",
-    "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s", "monitor_interval_s",
+    "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s", "monitor_interval_s", "data_shm_wait_poll_s",
 )
 #: Fields that are integers >= 1.
 _COUNTS = ("rendezvous_base_port", "rendezvous_port_span", "connect_timeout_ms", "lease_ms", "keep_alive",
@@ -98,11 +98,20 @@ class TransportParams:
     data_shm_pool_mib: int = param(
         8, "MiB",
         "Each producing node's shared-memory pool for its data-path blocks: the blocks in flight to its "
-        "consumers (a meter block of 6 channels x 24 000 samples is 1.15 MB; a feedback-loop block of "
-        "6 x 3000 is 144 kB). Its pages count in the memory of the producer, the data router and each "
-        "consumer: in a table2_5 run the controller peaked at 353 MiB without shared memory, 376 MiB with "
-        "4 MiB pools and 400 MiB with 16 MiB pools.",
+        "consumers (a block of 6 channels x 24 000 samples is 1.15 MB). Its pages count in the memory of the "
+        "producer, the data router and each consumer: in a table2_5 run the estimator peaked at 367 MiB with "
+        "8 MiB pools, 392 MiB with 16 and 438 MiB with 32.",
     )
+    data_shm_wait_s: float = param(
+        0.5, "s",
+        "A data-path block that finds its node's pool full waits this long for the consumers to release "
+        "buffers (the slowest consumer's back-pressure) before it goes as bytes through TCP, which cost the "
+        "producer, the router and each consumer several times the CPU: with 1 s blocks and no wait a third of "
+        "the platform's and the meter's blocks went as bytes in `bench_nodes.py --duration 10`.",
+    )
+    data_shm_wait_poll_s: float = param(
+        0.001, "s", "How often a block waiting for room in the pool looks again (garbage-collecting released "
+                    "buffers).")
     node_malloc_arenas: int = param(
         2, "-",
         "glibc malloc arenas of each process the launcher starts (it sets MALLOC_ARENA_MAX unless the "
@@ -296,6 +305,9 @@ class TransportParams:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0 s, got {value!r}")
+        w = self.data_shm_wait_s
+        if isinstance(w, bool) or not (isinstance(w, int | float) and math.isfinite(w) and w >= 0):
+            raise ValueError(f"data_shm_wait_s must be >= 0 s, got {w!r}")
         if self.zenoh_log not in ("trace", "debug", "info", "warn", "error", "off"):
             raise ValueError(f"zenoh_log must be trace|debug|info|warn|error|off, got {self.zenoh_log!r}")
 

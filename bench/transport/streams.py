@@ -595,7 +595,9 @@ class StreamSubscriber:
                 sample = handler.recv()
             except zenoh.ZError:  # the channel is closed and empty: the subscriber was undeclared
                 return
-            self._handle(str(sample.key_expr), sample.payload.to_bytes())
+            key, payload = str(sample.key_expr), sample.payload.to_bytes()
+            del sample  # a shared-memory buffer returns to its producer's pool only once no one holds it
+            self._handle(key, payload)
 
     def _handle(self, key: str, payload: bytes) -> None:
         block = self._rx.handle(key, payload)

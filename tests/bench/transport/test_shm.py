@@ -61,7 +61,7 @@ def _stream(data_path, bench, pool, blocks, hold=None):
 @pytest.mark.parametrize("pool_bytes", [4 * 2**20, 200_000], ids=["roomy", "tight"])
 def test_blocks_arrive_whole_and_in_order_through_shared_memory(data_path, bench, pool_bytes):
     blocks = _blocks(60, np.random.default_rng(7))
-    pool = ShmPool(pool_bytes)
+    pool = ShmPool(pool_bytes)  # no wait: a full pool sends bytes at once
     hold = threading.Event() if pool_bytes < 2**20 else None  # the tight pool: a consumer holds it full
     got, counters = _stream(data_path, bench, pool, blocks, hold)
     for who in ("node", "plain"):
@@ -74,6 +74,28 @@ def test_blocks_arrive_whole_and_in_order_through_shared_memory(data_path, bench
     assert pool.blocks > 0
     if hold is not None:
         assert pool.fallbacks > 0  # the pool ran full while the consumer held it: bytes, still in order
+
+
+def test_a_block_that_finds_the_pool_full_waits_for_the_consumers_to_release_it(data_path, bench, monkeypatch):
+    blocks = _blocks(60, np.random.default_rng(8))
+    pool = ShmPool(200_000, wait_s=HANG_S)
+    hold = threading.Event()  # the consumer holds the pool full until the producer finds no room
+    try_alloc = pool._try_alloc
+
+    def alloc_or_release_the_consumer(n):
+        buf = try_alloc(n)
+        if buf is None:
+            hold.set()
+        return buf
+
+    monkeypatch.setattr(pool, "_try_alloc", alloc_or_release_the_consumer)
+    got, counters = _stream(data_path, bench, pool, blocks, hold)
+    for who in ("node", "plain"):
+        assert [b.seq for b in got[who]] == list(range(len(blocks))), who
+        for sent, blk in zip(blocks, got[who], strict=True):
+            np.testing.assert_array_equal(blk.data, sent)
+    assert (pool.blocks, pool.fallbacks) == (len(blocks), 0)
+    assert pool.waits > 0  # it did find the pool full
 
 
 def test_a_block_larger_than_the_pool_goes_as_bytes(data_path, bench):
