@@ -231,8 +231,8 @@ class WelchEstimator:
         for i in range(n_ch):
             self._sum[i, i:] += np.einsum("kf,jkf->jf", spec[i].conj(), spec[i:])
 
-    def result(self) -> CrossSpectrum:
-        """The cross-spectral matrix of everything processed since the last :meth:`reset`."""
+    def _scale(self) -> np.ndarray:
+        """One-sided density scaling of the accumulated cross-products, per frequency bin."""
         if self._n_seg == 0:
             raise ValueError(
                 f"no complete segment yet: need {self.params.segment_length} samples, have {self._n_buf}"
@@ -243,6 +243,19 @@ class WelchEstimator:
         if nfft % 2 == 0:
             scale[-1] = 1.0
         scale /= self.fs_hz * np.dot(self._window, self._window) * self._n_seg
+        return scale
+
+    def auto_spectra(self) -> np.ndarray:
+        """The diagonal of :meth:`result`'s ``g``, the auto-spectral densities G_ii (n_channels, n_freq)
+        [unit^2/Hz], without forming the whole matrix (the same values to the bit)."""
+        scale = self._scale()
+        idx = np.arange(len(self.channels))
+        return self._sum[idx, idx].real * scale
+
+    def result(self) -> CrossSpectrum:
+        """The cross-spectral matrix of everything processed since the last :meth:`reset`."""
+        scale = self._scale()
+        nfft = self.params.nfft
         upper = np.triu(np.ones((len(self.channels),) * 2, dtype=bool))
         g = np.where(upper[:, :, None], self._sum, np.conj(self._sum.transpose(1, 0, 2))) * scale
         return CrossSpectrum(

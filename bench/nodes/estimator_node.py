@@ -40,7 +40,7 @@ from bench.nodes.frf_codec import encode_frf
 from bench.nodes.lines_codec import encode_lines
 from bench.runs.broadband import FRF_OUTPUTS, periodic_frf_estimator
 from bench.runs.setup import Excitation, RunKind, run_setup
-from bench.runs.stages import ESTIMATOR_CHANNELS, EstimatorResult, EstimatorStage
+from bench.runs.stages import EstimatorResult, EstimatorStage
 from bench.transport.codec import Block, Gap, decode_block, encode_block
 from bench.transport.protocol import RunState
 from estimator.line_spectrum import LineSpectrumEstimator
@@ -63,6 +63,25 @@ class RunFault(Exception):
 
 def _ceil_div(a: int, d: int) -> int:
     return -(-a // d)
+
+
+def _take_first(parts: list[np.ndarray], n: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The first ``n`` samples (last axis) of the held blocks ``parts``, contiguous, and what remains.
+
+    Only the blocks that hold those samples are joined: a consumer that lags holds several blocks, and
+    joining all of them for every grid range copied each sample once per range it waited through.
+    """
+    got = k = 0
+    while got < n:
+        got += parts[k].shape[-1]
+        k += 1
+    head, rest = parts[:k], parts[k:]
+    over = got - n
+    if over:
+        last = head[-1]
+        head[-1], rest = last[..., :last.shape[-1] - over], [last[..., last.shape[-1] - over:], *rest]
+    data = head[0] if len(head) == 1 else np.concatenate(head, axis=-1)
+    return np.ascontiguousarray(data), rest
 
 
 class EstimatorRun:
@@ -140,19 +159,14 @@ class EstimatorRun:
             return None
         if need == 0:
             return np.empty(0, dtype=np.int64), np.empty(0)
-        data = np.concatenate(self.phase_parts) if len(self.phase_parts) > 1 else self.phase_parts[0]
-        rest = data[need:]
-        self.phase_parts = [rest] if rest.size else []
+        data, self.phase_parts = _take_first(self.phase_parts, need)
         self.phase_start = k1
-        return self.d * (k0 + np.arange(need, dtype=np.int64)), data[:need]
+        return self.d * (k0 + np.arange(need, dtype=np.int64)), data
 
     def _take(self, path: str, n: int) -> np.ndarray:
         """The first ``n`` held samples of ``path`` (removed from what is held)."""
-        parts = self.pending[path]
-        data = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
-        rest = data[:, n:]
-        self.pending[path] = [rest] if rest.shape[1] else []
-        return np.ascontiguousarray(data[:, :n])
+        data, self.pending[path] = _take_first(self.pending[path], n)
+        return data
 
     def advance(self, run: RunRecord) -> bool:
         """Process every complete range of the grid; returns whether something was processed."""
@@ -180,9 +194,8 @@ class EstimatorRun:
         return progressed
 
     def publish_psd(self, last: bool = False) -> None:
-        cs = self.stage.welch.result()
-        diag = np.stack([cs.g[i, i].real for i in range(len(ESTIMATOR_CHANNELS))])
-        self.psd_pub.put(diag, meta={"averages": cs.n_averages, **({"last": True} if last else {})})
+        welch = self.stage.welch
+        self.psd_pub.put(welch.auto_spectra(), meta={"averages": welch.n_averages, **({"last": True} if last else {})})
 
     def finish(self, run: RunRecord) -> None:
         leftovers = [name for name, held in self.pending.items() if held]

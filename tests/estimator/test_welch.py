@@ -115,6 +115,15 @@ def test_matrix_is_hermitian_with_real_diagonal(params, record):
     assert np.all(g[np.arange(3), np.arange(3)].imag == 0)
 
 
+def test_auto_spectra_are_the_matrix_diagonal_to_the_bit(params, record):
+    est = WelchEstimator(params, FS_HZ, CHANNELS)
+    est.process(record)
+    g = est.result().g
+    np.testing.assert_array_equal(est.auto_spectra(), g[np.arange(3), np.arange(3)].real)
+    with pytest.raises(ValueError, match="no complete segment"):
+        WelchEstimator(params, FS_HZ, CHANNELS).auto_spectra()
+
+
 def test_reset_starts_a_new_record(params, record, reference):
     est = WelchEstimator(params, FS_HZ, CHANNELS)
     est.process(np.random.default_rng(0).standard_normal((3, 40000)))
