@@ -30,7 +30,7 @@ import uuid
 
 from bench.lab.executor import run_in_process
 from bench.runs.setup import campaign_runs, lab_setup
-from bench.config import load_config, merge
+from bench.config import ConfigError, load_config, merge
 from bench.lab.node_executor import NodeExecutor
 from bench.nodes.common import NODE_NAMES
 from bench.transport import keys
@@ -210,7 +210,11 @@ def main() -> None:
           f"shows in every wall time, less in CPU times)", flush=True)
     global BLOCK_SIZE
     BLOCK_SIZE = args.block_size
-    campaign_comparison(args.duration)
+    try:
+        campaign_comparison(args.duration)
+    except ConfigError as exc:  # e.g. a --duration shorter than the discarded start
+        print(f"bench_nodes: {exc}", file=sys.stderr)
+        sys.exit(2)
     if args.taps:
         tap_scaling(args.tap_duration, [int(x) for x in args.taps.split(",")], args.tap_streams)
     if args.memory_runs:
