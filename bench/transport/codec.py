@@ -206,7 +206,7 @@ class BlockEncoder:
     ``encode(data, seq=..., first_sample=..., meta=...)`` is :func:`encode_block` with this encoder's
     ``fs_hz``, ``channels``, ``units``, ``stream_id``, ``stream`` and ``producer``: a publisher encodes
     every block, and the checks of the constants and their JSON were a third of its cost for a
-    feedback-loop block (6 x 3000: 50 -> 37 us).
+    6 x 3000 block (50 -> 37 us).
     """
 
     def __init__(self, *, fs_hz: float, channels: Sequence[str], units: Sequence[str], stream_id: str = "",
