@@ -149,7 +149,6 @@ class NodeExecutor:
         self.session = None
         self.watcher: LivelinessWatcher | None = None
         self.config_path: Path | None = None
-        self.last_status: dict[str, Any] = {}
         self._stack = ExitStack()
         self._tmp: Path | None = None
         self._run_lock = threading.Lock()

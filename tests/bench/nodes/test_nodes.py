@@ -274,15 +274,18 @@ def slow_subscriber(ex, got, *, every_s=0.0, stall_at=None, stall_s=0.0):
 def _slow_consumer_run(ex, duration_s: float, every_s: float):
     setup = lab_setup(ex.cfg, duration_s=duration_s)
     spec = next(r for r in campaign_runs(setup) if r.name == "table2_5")
-    n_blocks = int(round(duration_s * setup.fs_hz)) // setup.block_size
+    t0 = time.perf_counter()
     ex(setup, spec)
-    free_s = ex.last_status["platform"]["wall_s"]
+    free_s = time.perf_counter() - t0
     got = []
     with slow_subscriber(ex, got, every_s=every_s) as sub:
+        t0 = time.perf_counter()
         result = ex(setup, spec)
+        held_s = time.perf_counter() - t0
         time.sleep(1.0)  # what the observer still has queued
         counters = sub.snapshot()
-    held_s = ex.last_status["platform"]["wall_s"]
+    # the run's own length (a controlled Table 2 run is as long as the controller's schedule)
+    n_blocks = -(-result.n_samples // setup.block_size)
     # The observer gets what it can take; what it missed is counted, never silent.
     assert got and counters.accepted + counters.missing_blocks <= n_blocks
     for node in ("meter", "estimator"):

@@ -1,6 +1,7 @@
 """Sample streams between processes on loopback: order, gaps, malformed blocks, back-pressure, isolation."""
 
 import re
+import dataclasses
 import subprocess
 import threading
 import time
@@ -205,13 +206,16 @@ def _wait_until_held(produced, done):
 
 
 @pytest.mark.slow
-def test_consumer_stalled_past_the_lease_loses_blocks_but_reports_the_gap(session, bench, rendezvous):
-    # Observed with zenoh 1.10: a receive thread blocked longer than the lease (1 s) makes zenoh close
-    # the link; the blocks in flight are lost. A stream that goes on reports them as a gap.
-    got, c, _ = _stalled_run(session, bench, rendezvous, 2.0, 500, "--block", "2000", "--rate", "100")
+def test_consumer_stalled_past_the_lease_loses_nothing_silently(params, bench, rendezvous):
+    # Observed with zenoh 1.10 in an earlier session: a receive thread blocked longer than the lease made zenoh close
+    # the link and the blocks in flight were lost. With the zenoh installed at stop 17 the same 2 s stall
+    # of a consumer with a 1 s lease lost nothing (two runs). Either way no block may go missing
+    # silently: each is delivered, or counted missing and reported as a gap.
+    with open_session(dataclasses.replace(params, lease_ms=1000), "test") as short_lease:
+        got, c, _ = _stalled_run(short_lease, bench, rendezvous, 2.0, 500, "--block", "2000", "--rate", "100")
     assert got[-1] == 499
-    assert c.gaps >= 1 and c.missing_blocks > 0
     assert c.accepted + c.missing_blocks == 500  # every block is either delivered or counted missing
+    assert (c.missing_blocks > 0) == (c.gaps >= 1)  # a loss is always reported as a gap, never silent
 
 
 def test_two_benches_on_one_machine_do_not_cross(params, rendezvous):
