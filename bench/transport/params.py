@@ -274,8 +274,9 @@ class TransportParams:
         "observed, wherever the program's drive is already determined (its output buffer; an open-loop "
         "program's first ones are the run's lead frames; a closed-loop program's drive within its frozen "
         "periods, and at least [controller] lead_s ahead), so that the platform computes one block while the "
-        "controller observes another. With the closed loop's 0.25 s blocks instead (before stop 17) the loop "
-        "carried 8x the messages, each about 1 ms of CPU through the nodes.",
+        "controller observes another. In blocks of the closed loop's 0.25 s lead instead, the loop carried 5x "
+        "the messages (14 815 against 3 053 in `bench_nodes.py --duration 10`), each about 1 ms of CPU "
+        "through the nodes.",
     )
     drive_wait_s: float = param(
         30.0, "s",

@@ -118,17 +118,19 @@ def run_ahead(ctl, plant: Plant, block: int, ahead: int) -> tuple[np.ndarray, in
     return np.concatenate(drive, axis=1), max(d.shape[1] for d in drive)
 
 
-def assert_drive_independent_of_the_release(make_controller, fs_hz: float, iterations: int) -> None:
-    """The drive a controller (``make_controller(plant)``) plays into the same plant is bit-identical
+def assert_drive_independent_of_the_release(make_controller, fs_hz: float, iterations: int,
+                                            platform: tuple[float, float] = (1.0, 1.0)) -> None:
+    """The drive a controller (``make_controller(plant)``) plays into the same plant (``platform``: the
+    suspension frequency and mass factors of :func:`scaled_platform`) is bit-identical
     whether it releases only its lead ahead of the observed samples or up to 2 s or 7 s ahead where the
     drive is already determined (:func:`run_ahead`, blocks of 1 s and 0.3 s), after ``iterations``
     corrections in each; and it did release further ahead than its lead."""
-    plant = Plant(scaled_platform(seed=3), fs_hz)
+    plant = Plant(scaled_platform(*platform, seed=3), fs_hz)
     ctl = make_controller(plant)
     reference = run_closed_loop(ctl, plant, 240, record_drive=True)
     assert ctl.iterations == iterations
     for ahead_s, block_s in ((2.0, 1.0), (7.0, 0.3)):
-        plant = Plant(scaled_platform(seed=3), fs_hz)
+        plant = Plant(scaled_platform(*platform, seed=3), fs_hz)
         ctl = make_controller(plant)
         drive, longest = run_ahead(ctl, plant, int(block_s * fs_hz), int(ahead_s * fs_hz))
         assert ctl.iterations == iterations

@@ -130,8 +130,9 @@ def test_drive_is_independent_of_the_observe_block_size():
 def test_releasing_determined_drive_early_changes_no_sample_of_it():
     prog = broadband_program(shaker_spec(), GRID, n_realisations=6, transient_periods=3, measured_periods=2,
                              seed=5)
+    # on a platform off the nominal one (suspension 0.75x, mass 1.25x)
     assert_drive_independent_of_the_release(lambda plant: Controller(prog, ControllerParams(), FS,
-                                                                     plant.casing_matrix), FS, 10)
+                                                                     plant.casing_matrix), FS, 10, (0.75, 1.25))
 
 
 def test_broadband_drive_is_independent_of_the_block_size_across_updates_and_realisations():

@@ -165,7 +165,7 @@ def test_drive_is_independent_of_the_observe_block_size():
 def test_releasing_determined_drive_early_changes_no_sample_of_it():
     prog = random_program(shaker_spec(), measured_s=30.0, seed=2, coherences=(Coherence("y", "z", 0.5),))
     assert_drive_independent_of_the_release(
-        lambda plant: RandomController(prog, ControllerParams(), FS, plant.casing_matrix), FS, 6)
+        lambda plant: RandomController(prog, ControllerParams(), FS, plant.casing_matrix), FS, 6, (1.25, 0.75))
 
 
 def test_a_random_run_reuses_the_pretest_of_a_multisine_run():
