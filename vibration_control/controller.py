@@ -28,7 +28,8 @@ samples arrive):
 
 Abort: after every measured period the per-direction 1/6-octave band levels of Y are compared with the
 target of the current level (abort band ``abort_db``; only bands whose target lies ``min_snr_db`` above
-the noise floor the pre-test measured) and the window's RMS with ``rms_limit``; a crossing raises
+the noise floor the pre-test measured, and each side of the band only where it lies
+``abort_noise_sigmas`` standard deviations of the period's own noise scatter away) and the window's RMS with ``rms_limit``; a crossing raises
 :class:`ControlAbort` at once, naming the direction and the band (also during the pre-test, for the RMS
 limit). After an abort no more drive is released. The drive after the last sample of the program is not
 produced (the release of what is in flight is the node's business).
@@ -100,6 +101,17 @@ class ControllerParams:
         "band stays within +2 dB with probability 0.999), e.g. on the first ramp level of a test near the "
         "noise floor.",
     )
+    abort_noise_sigmas: float = param(
+        5.0, "-", "Each side of a band's abort band is checked only where it lies at least this many standard "
+        "deviations of the measurement's own noise scatter away (:func:`abort_sides`): a period's line "
+        "amplitude is S + N, and the band's power sum |S + N|^2 scatters by sqrt(sum (2 |S|^2 E|N|^2 + "
+        "E|N|^2^2)) around sum |S|^2 (the pre-test's noise floor, the target at the current level). A "
+        "one-line band 10 dB above the noise scatters by 46 % in power, so -6 dB (-75 %) is 1.6 sigma "
+        "away, and noise alone crossed it in one of six 1-minute runs near the noise floor; 5 sigma "
+        "(one-sided 3e-7 per check) needs 19.5 dB for one line, 9.7 dB per line for ten. The upper side "
+        "(+6 dB: +298 %) is checked from 7.9 dB for one line, so an over-test is caught where an "
+        "under-test cannot be told from noise.",
+    )
     random: RandomControllerParams = table(
         RandomControllerParams, "The random mode (a target spectral density matrix of casing accelerations; "
         "vibration_control.random_control); its pre-test is the one above.",
@@ -131,6 +143,43 @@ class ControllerParams:
         v = self.min_snr_db
         if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
             raise ValueError(f"min_snr_db must be a finite number, got {v!r}")
+        v = self.abort_noise_sigmas
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
+            raise ValueError(f"abort_noise_sigmas must be a non-negative number, got {v!r}")
+
+
+def abort_sides(target: np.ndarray, cross: np.ndarray, noise_sq: np.ndarray, abort_db, sigmas: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Which sides of the abort band a band's measured power can be checked against, given its noise scatter.
+
+    A period's band power is P = sum_j |S_j + N_j|^2 over the band's lines, with E|N_j|^2 = n_j (circular
+    Gaussian): E P = sum |S_j|^2 + sum n_j and Var P = sum (2 |S_j|^2 n_j + n_j^2). A side is checked
+    where it lies ``sigmas`` standard deviations (relative to the target sum T = sum |S_j|^2) away:
+    lower if sigmas * std / T <= 1 - 10^(-abort/10), upper if <= 10^(abort/10) - 1.
+
+    Parameters
+    ----------
+    target : array
+        T = sum |S_j|^2 per band, at the current level [(m/s^2)^2].
+    cross : array
+        sum 2 |S_j|^2 n_j per band, at the current level [(m/s^2)^4].
+    noise_sq : array
+        sum n_j^2 per band [(m/s^2)^4].
+    abort_db : float or array
+        Half-width of the abort band [dB] (broadcast against the bands).
+    sigmas : float
+        Required distance in standard deviations [-].
+
+    Returns
+    -------
+    (lower, upper) : bool arrays
+        Where the lower and the upper side are checked (False where T = 0).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = sigmas * np.sqrt(cross + noise_sq) / target
+        rel = np.where(target > 0, rel, np.inf)
+    a = np.asarray(abort_db, dtype=float)
+    return rel <= 1.0 - 10.0 ** (-a / 10.0), rel <= 10.0 ** (a / 10.0) - 1.0
 
 
 def checked_legs(legs: np.ndarray, open_samples: int) -> np.ndarray:
@@ -570,6 +619,15 @@ class Controller(LegObserver):
         band_target = self._bands.sums(self.program.target_power)
         with np.errstate(divide="ignore"):
             self._band_snr_db = 10.0 * np.log10(band_target / band_noise)  # at full level
+        # The band power's noise variance at the level lam (target lam T): lam sum 2 T N + sum N^2.
+        self._band_target = band_target
+        self._band_cross = self._bands.sums(2.0 * self.program.target_power * self._noise_power)
+        self._band_noise_sq = self._bands.sums(self._noise_power**2)
+
+    def _checked_sides(self, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`abort_sides` of every band at the level ``lam`` (power ratio)."""
+        return abort_sides(lam * self._band_target, lam * self._band_cross, self._band_noise_sq,
+                           self._abort_db[:, None], self.params.abort_noise_sigmas)
 
     def _end_window(self, w: _Window) -> None:
         """Measure the period just completed, check the abort limits, update H, accumulate the accuracy."""
@@ -582,7 +640,9 @@ class Controller(LegObserver):
         self._check_rms(np.sqrt(np.mean(self._buf**2, axis=1)), f"at {c.level_db:+.0f} dB")
         err = self._bands.error_db(power, target_power)  # (6, n_bands)
         checked = self._band_snr_db + c.level_db >= self.params.min_snr_db
-        bad = checked & (np.abs(np.nan_to_num(err, nan=0.0)) > self._abort_db[:, None])
+        low, high = self._checked_sides(10.0 ** (c.level_db / 10.0))
+        err0 = np.nan_to_num(err, nan=0.0)
+        bad = checked & ((low & (err0 < -self._abort_db[:, None])) | (high & (err0 > self._abort_db[:, None])))
         if bad.any():
             i, b = np.argwhere(bad)[0]
             raise ControlAbort(

@@ -16,6 +16,7 @@ from tests.vibration_control.harness import (
     scaled_platform,
     shaker_spec,
 )
+from vibration_control.controller import abort_sides
 from vibration_control import (
     ControlAbort,
     Controller,
@@ -231,3 +232,26 @@ def test_near_the_noise_floor_the_error_is_the_measurement_noise_the_pretest_pre
     # error is of its size and not above it, so the controller adds nothing the noise does not explain
     ratio = acc.rms_error_db / acc.noise_rms_db
     assert np.all((ratio > 0.5) & (ratio < 1.2)), (ratio, acc.as_dict())
+
+
+def test_abort_sides_follow_the_band_powers_noise_scatter():
+    """The scatter formula against Monte Carlo of sum |S + N|^2, and the closed-form thresholds at 5 sigma:
+    the lower side of -6 dB needs 2 s + 1 <= (0.75 s / 5)^2 for one line at line SNR s (s >= 89.4, 19.5 dB),
+    the upper side of +6 dB s >= 6.07 (7.9 dB)."""
+    rng = np.random.default_rng(3)
+    for lines, snr in ((1, 10.0), (4, 30.0)):
+        s2 = np.full(lines, snr)  # |S|^2 with E|N|^2 = 1
+        noise = (rng.standard_normal((200_000, lines)) + 1j * rng.standard_normal((200_000, lines))) / np.sqrt(2)
+        p = np.sum(np.abs(np.sqrt(s2) + noise) ** 2, axis=1)
+        predicted = np.sqrt(np.sum(2 * s2 + 1.0))
+        assert abs(p.std() / predicted - 1) < 0.02  # 200 000 draws: the std's own scatter is ~0.3 %
+        assert abs(p.mean() - np.sum(s2 + 1.0)) < 5 * predicted / np.sqrt(200_000)
+    def one_line(s):
+        return tuple(bool(side[0]) for side in abort_sides(np.array([s]), np.array([2 * s]), np.array([1.0]), 6.0, 5.0))
+
+    assert one_line(89.0) == (False, True) and one_line(90.0) == (True, True)
+    assert one_line(6.0) == (False, False) and one_line(6.2) == (False, True)
+    ten = abort_sides(np.array([10 * 9.4]), np.array([10 * 2 * 9.4]), np.array([10.0]), 6.0, 5.0)
+    assert [bool(side[0]) for side in ten] == [True, True]  # 9.7 dB per line over ten lines
+    none = abort_sides(np.array([0.0]), np.array([0.0]), np.array([1.0]), 6.0, 5.0)
+    assert [bool(side[0]) for side in none] == [False, False]
