@@ -40,7 +40,7 @@ except ImportError:  # a tree without the compiled kernels (to measure "before" 
     kernels = None
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from floors import estimator_floor, meter_floor, platform_floor  # noqa: E402
+from floors import draw_cost_ns, estimator_floor, meter_floor, platform_floor  # noqa: E402
 
 STAGE_FLOORS = {"excitation_platform": platform_floor, "meter": meter_floor, "estimator": estimator_floor}
 
@@ -76,7 +76,7 @@ def first_run_cost() -> tuple[float, float]:
             "z((8, 2)), z(2, complex), z((8, 2)), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
             "z(8), z(8), z(8), z((4, 8)), z((2, 8))); "
             "m.modal_outputs(z((8, 4)), z((8, 2)), z(2, complex), z((2, 8))); "
-            "from dsp_kernels import noise as w; w.standard_normal_into(np.random.default_rng(0), z((8, 2))); "
+            "from dsp_kernels.normal import NormalStream; NormalStream(0).fill(z((8, 2))); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
@@ -158,6 +158,9 @@ def main() -> None:
         compile_s, load_s = first_run_cost()
         print(f"compiled kernels' first run in a fresh process: {compile_s:.2f} s with an empty cache "
               f"(compiling), {load_s:.3f} s with the cache filled")
+    numpy_ns, bench_ns = draw_cost_ns()
+    print(f"standard normal draws: numpy's Generator.standard_normal (PCG64; the floors' draws) {numpy_ns:.1f} ns, "
+          f"the bench's NormalStream (xoshiro256++, the stages' draws) {bench_ns:.1f} ns per draw")
     ratio, rel = lsim_ratio(setup)
     print(f"meter simulation vs scipy.signal.lsim (10 s, 7 inputs): {ratio:.1f}x faster, max rel. diff {rel:.1e}")
 

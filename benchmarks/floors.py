@@ -19,6 +19,10 @@ the campaign's setup), one call per kernel per simulated second:
   drive now comes from the shaker controller, whose time the bench counts as the controller's stage, so
   this is the floor of the platform node alone (coil currents in, casing motion and readings out).
 
+The floors draw their noise with numpy's ``Generator.standard_normal`` (the library call, as the issue
+defines them); the stages draw from the bench's :class:`dsp_kernels.normal.NormalStream`, whose draws cost
+less (:func:`draw_cost_ns` prints both).
+
 Each floor is the median over ``repeats`` passes of ``seconds`` simulated seconds [s per simulated s].
 Imported by ``benchmarks/campaign.py`` and ``benchmarks/meter_replay.py``.
 """
@@ -30,6 +34,7 @@ import time
 import numpy as np
 from scipy import fft, signal
 
+from dsp_kernels.normal import NormalStream
 from meter.lowpass import design_sos
 from meter.simulation import ModalSimulator
 from stewart.linear import state_space
@@ -44,6 +49,23 @@ def _median_per_second(kernel, seconds: int, repeats: int) -> float:
             kernel(s)
         times.append((time.perf_counter() - t0) / seconds)
     return float(np.median(times))
+
+
+def draw_cost_ns(n: int = 1_000_000, repeats: int = 3) -> tuple[float, float]:
+    """Time per standard normal draw [ns]: numpy's ``Generator.standard_normal(out=)`` (PCG64), and the
+    bench's :meth:`NormalStream.fill`, median of ``repeats`` fills of ``n``."""
+    out = np.empty(n)
+    rng, stream = np.random.default_rng(0), NormalStream(0)
+    ns = []
+    for fill in (lambda: rng.standard_normal(out=out), lambda: stream.fill(out)):
+        fill()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fill()
+            times.append(time.perf_counter() - t0)
+        ns.append(1e9 * float(np.median(times)) / n)
+    return ns[0], ns[1]
 
 
 def _denominator(poles: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from bench.runs.setup import lab_setup
 from meter.instrument import MeterInstrument
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from floors import meter_floor  # noqa: E402
+from floors import draw_cost_ns, meter_floor  # noqa: E402
 
 
 def main() -> None:
@@ -51,6 +51,9 @@ def main() -> None:
           f"{1e3 * per_s:.2f} ms per simulated second, {1 / per_s:.0f}x real time")
     print(f"  floor {1e3 * floor:.2f} ms (lfilter + mixing + low-pass): {per_s / floor:.2f}x; "
           f"with its sensors' noise draws {1e3 * noisy:.2f} ms: {per_s / noisy:.2f}x (goal <= 1.3x)")
+    numpy_ns, bench_ns = draw_cost_ns()
+    print(f"  a standard normal draw: numpy's (the floor's) {numpy_ns:.1f} ns, the instrument's NormalStream "
+          f"{bench_ns:.1f} ns")
     print("  compiled kernels' first call in this process (not timed above): " + ", ".join(
         f"{k} {v:.3f} s" for k, v in compiled.first_call_s.items()))
 

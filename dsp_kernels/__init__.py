@@ -8,5 +8,8 @@ cached on disk, and timed on its first call (:mod:`dsp_kernels.compiled`).
 - :mod:`dsp_kernels.demodulation`: the demodulator's mixing and low-pass;
 - :mod:`dsp_kernels.instrument`: the meter's whole signal path per control-period segment (drive
   reference, modal recursion, sensor noise, phase-detector sums, mixing and low-pass) in one pass;
-- :mod:`dsp_kernels.daq`: accelerometer noise (drawn in the kernel, numpy's stream), sensitivity and quantisation.
+- :mod:`dsp_kernels.normal`: the signal path's white-noise generator (xoshiro256++ and the ziggurat), whose
+  draws the other kernels inline;
+- :mod:`dsp_kernels.noise`: additive white noise (the casing accelerometers);
+- :mod:`dsp_kernels.daq`: accelerometer noise (drawn in the kernel), sensitivity and quantisation.
 """

@@ -1,12 +1,11 @@
 """Compiled kernels of an accelerometer channel and its DAQ: noise, sensitivity, rounding, clipping.
 
 :func:`quantise` takes the noise draws as an array; :func:`draw_quantise` draws them itself from the
-channel's ``numpy.random.Generator``, the same stream as ``standard_normal((n, n_ch))`` (numba runs
-numpy's own algorithm on the generator's bit generator, whose state it advances), about 3x faster than
-numpy's array fill and without the (n, n_ch) temporary. Both run the same per-reading code.
+channels' :class:`~dsp_kernels.normal.NormalStream`, the same stream as its ``standard_normal((n, n_ch))``,
+without the (n, n_ch) temporary. Both run the same per-reading code.
 
-The kernels run without the GIL and do not take the generator's lock: a generator passed here must not
-be drawn from by another thread meanwhile (each sensor array owns its own).
+The kernels run without the GIL: a stream passed here must not be drawn from by another thread meanwhile
+(each sensor array owns its own).
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ import numba
 import numpy as np
 
 from dsp_kernels.compiled import call_value
+from dsp_kernels.normal import FI, KI, WI, NormalStream, normal_from
 
 
 @numba.njit(cache=True, nogil=True)
@@ -44,16 +44,20 @@ def _quantise(a, noise, noise_rms, sensitivity, quantum, top, volts, acceleratio
 
 
 @numba.njit(cache=True, nogil=True)
-def _draw_quantise(a, rng, noise_rms, sensitivity, quantum, top, volts, acceleration):  # pragma: no cover
+def _draw_quantise(a, state, ki, wi, fi, noise_rms, sensitivity, quantum, top, volts,
+                   acceleration):  # pragma: no cover
     n_ch, n = a.shape
     clipped = 0
-    for k in range(n):  # sample-major: the generator's order for a (n, n_ch) draw
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
+    for k in range(n):  # sample-major: the stream's order for a (n, n_ch) draw
         for j in range(n_ch):
-            code, hit = _reading(a[j, k], rng.standard_normal(), noise_rms, sensitivity, quantum, top)
+            z, s0, s1, s2, s3 = normal_from(s0, s1, s2, s3, ki, wi, fi)
+            code, hit = _reading(a[j, k], z, noise_rms, sensitivity, quantum, top)
             clipped += hit
             v = code * quantum
             volts[j, k] = v
             acceleration[j, k] = v / sensitivity
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
     return clipped
 
 
@@ -85,18 +89,18 @@ def quantise(a: np.ndarray, noise: np.ndarray, noise_rms: float, sensitivity: fl
                            acceleration))
 
 
-def draw_quantise(a: np.ndarray, rng: np.random.Generator, noise_rms: float, sensitivity: float, quantum: float,
+def draw_quantise(a: np.ndarray, stream: NormalStream, noise_rms: float, sensitivity: float, quantum: float,
                   top: float, volts: np.ndarray, acceleration: np.ndarray) -> int:
-    """:func:`quantise` with the noise drawn here from ``rng``: the same readings as
-    ``quantise(a, rng.standard_normal((n, n_ch)), ...)`` and the generator left in the same state
+    """:func:`quantise` with the noise drawn here from ``stream``: the same readings as
+    ``quantise(a, stream.standard_normal((n, n_ch)), ...)`` and the stream left in the same state
     (equal to the bit, tested).
 
     Parameters
     ----------
     a : (n_ch, n) float64
         True accelerations [m/s^2].
-    rng : numpy.random.Generator
-        The channels' noise generator; advanced by n * n_ch standard normal draws.
+    stream : NormalStream
+        The channels' noise source; advanced by n * n_ch standard normal draws.
     noise_rms, sensitivity, quantum, top, volts, acceleration :
         As :func:`quantise`.
 
@@ -105,5 +109,5 @@ def draw_quantise(a: np.ndarray, rng: np.random.Generator, noise_rms: float, sen
     int
         Readings that hit the range.
     """
-    return int(call_value(_draw_quantise, "draw_quantise", a, rng, noise_rms, sensitivity, quantum, top, volts,
-                           acceleration))
+    return int(call_value(_draw_quantise, "draw_quantise", a, stream.state, KI, WI, FI, noise_rms, sensitivity,
+                          quantum, top, volts, acceleration))

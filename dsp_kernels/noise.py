@@ -1,4 +1,5 @@
-"""Compiled kernel of additive white noise drawn sample-major from a numpy Generator (sensor and accelerometer noise)."""
+"""Compiled kernel of additive white noise drawn sample-major from a :class:`~dsp_kernels.normal.NormalStream`
+(the casing accelerometers' noise)."""
 
 from __future__ import annotations
 
@@ -6,27 +7,30 @@ import numba
 import numpy as np
 
 from dsp_kernels.compiled import call
+from dsp_kernels.normal import FI, KI, WI, NormalStream, normal_from
 
 
 @numba.njit(cache=True, nogil=True)
-def _add_white_noise(rng, rms, x, out):  # pragma: no cover
+def _add_white_noise(state, ki, wi, fi, rms, x, out):  # pragma: no cover
     n_ch, n = x.shape
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
     for k in range(n):
         for c in range(n_ch):
-            out[c, k] = x[c, k] + rms * rng.standard_normal()
+            z, s0, s1, s2, s3 = normal_from(s0, s1, s2, s3, ki, wi, fi)
+            out[c, k] = x[c, k] + rms * z
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
 
 
-def add_white_noise(rng: np.random.Generator, rms: float, x: np.ndarray, out: np.ndarray) -> None:
-    """out = x + rms * standard_normal((n, n_ch)).T from ``rng``, in one pass (in place into ``out``).
+def add_white_noise(stream: NormalStream, rms: float, x: np.ndarray, out: np.ndarray) -> None:
+    """out = x + rms * z.T with z = ``stream.standard_normal((n, n_ch))``, in one pass (in place into ``out``).
 
-    numba's ``Generator.standard_normal`` is numpy's algorithm on the same bit generator, so the draws,
-    their order (sample-major: every channel of sample k, then sample k + 1) and each sum
-    x + rms z are numpy's to the bit (tested); any block split gives the same stream.
+    The draws are taken sample-major (every channel of sample k, then sample k + 1), so any block split
+    gives the same stream, and each sum x + rms z is the one numpy forms from those draws (tested).
 
     Parameters
     ----------
-    rng : numpy.random.Generator
-        The noise generator (advanced by n_ch * n draws).
+    stream : NormalStream
+        The noise source (advanced by n_ch * n draws).
     rms : float
         Noise standard deviation per sample [unit of x].
     x : (n_ch, n) float64
@@ -34,20 +38,4 @@ def add_white_noise(rng: np.random.Generator, rms: float, x: np.ndarray, out: np
     out : (n_ch, n) float64
         Output (may be ``x`` itself).
     """
-    call(_add_white_noise, "add_white_noise", rng, rms, x, out)
-
-
-@numba.njit(cache=True, nogil=True)
-def _standard_normal_into(rng, out):  # pragma: no cover
-    flat = out.reshape(out.size)
-    for k in range(flat.size):
-        flat[k] = rng.standard_normal()
-
-
-def standard_normal_into(rng: np.random.Generator, out: np.ndarray) -> None:
-    """Fill the C-contiguous ``out`` with ``rng``'s standard normal draws in C order, in place: the values
-    of ``rng.standard_normal(out.shape)`` to the bit (numba's ``Generator`` runs numpy's algorithm on the same
-    bit generator; tested), without numpy's per-call overhead."""
-    if not out.flags.c_contiguous:
-        raise ValueError("out must be C-contiguous")
-    call(_standard_normal_into, "standard_normal_into", rng, out)
+    call(_add_white_noise, "add_white_noise", stream.state, KI, WI, FI, rms, x, out)

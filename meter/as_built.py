@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from dsp_kernels.noise import standard_normal_into
+from dsp_kernels.normal import NormalStream
 
 from meter.modal import ModalModel
 from paramdoc import documented, param
@@ -153,7 +153,8 @@ NOISE_BUFFER_SAMPLES = 8192
 class SensorNoise:
     """Adds the sensors' white noise to [s1, s2] blocks.
 
-    The generator draws sample after sample (both sensors per sample) from one stream, so any block
+    The noise stream (:class:`~dsp_kernels.normal.NormalStream`) draws sample after sample (both sensors
+    per sample), so any block
     split gives the same noise as one whole record. The draws are made :data:`NOISE_BUFFER_SAMPLES`
     samples ahead (the same stream, in the same order).
 
@@ -175,12 +176,12 @@ class SensorNoise:
         if run_seed is not None and (isinstance(run_seed, bool) or not isinstance(run_seed, int | np.integer)
                                      or run_seed < 0):
             raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
-        self._rng = np.random.default_rng(params.seed if run_seed is None else [params.seed, int(run_seed)])
+        self._rng = NormalStream(params.seed if run_seed is None else [params.seed, int(run_seed)])
         self._ahead = np.empty((NOISE_BUFFER_SAMPLES, 2))
         self._next = NOISE_BUFFER_SAMPLES  # first unused row of ``_ahead``
 
     def draws(self, n: int) -> np.ndarray:
-        """The standard normal draws of the next ``n`` samples, (n, 2) [s1, s2]: the generator's
+        """The standard normal draws of the next ``n`` samples, (n, 2) [s1, s2]: the stream's
         ``standard_normal((n, 2))`` however the samples are asked for. The noise is ``rms_m`` times them
         (callers that add it themselves: the instrument's compiled kernel). Possibly a view of the
         draw-ahead buffer, valid until the next call."""
@@ -192,10 +193,10 @@ class SensorNoise:
         out[:left] = self._ahead[self._next:]
         rest = n - left
         if rest >= NOISE_BUFFER_SAMPLES:
-            standard_normal_into(self._rng, out[left:])
+            self._rng.fill(out[left:])
             self._next = NOISE_BUFFER_SAMPLES
         else:
-            standard_normal_into(self._rng, self._ahead)
+            self._rng.fill(self._ahead)
             out[left:] = self._ahead[:rest]
             self._next = rest
         return out

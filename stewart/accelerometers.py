@@ -6,7 +6,8 @@ The chain per channel: acceleration + white input-referred noise, times the sens
 DAQ range, quantised to ``bits`` (NI 4472: +-10 V, 24 bit). Reconstruction applies Eq. 30 (x'' = R q'')
 and moves the result from P to the meter origin O, giving the measured a0 that the estimator uses.
 
-The noise is drawn from one seeded ``numpy.random.Generator`` as ``(n, 6)`` per block, sample-major, so
+The noise is drawn from one seeded :class:`~dsp_kernels.normal.NormalStream` as ``(n, 6)`` per block,
+sample-major, so
 the stream is the same for any split of the record into blocks.
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from dsp_kernels.daq import draw_quantise
 from dsp_kernels.noise import add_white_noise
+from dsp_kernels.normal import NormalStream
 from stewart.geometry import sensor_to_cartesian, transport_matrix
 from stewart.params import N_LEGS, AccelerometerParams, PlatformParams
 
@@ -61,7 +63,7 @@ class AccelerometerArray:
         self.params = params
         self.fs_hz = float(fs_hz)
         self.first_sample = 0
-        self._rng = np.random.default_rng(params.seed)
+        self._rng = NormalStream(params.seed)
         self.process(np.zeros((N_LEGS, 0)))  # loads the compiled kernel now, not on the first block
 
     @property
@@ -75,14 +77,14 @@ class AccelerometerArray:
         return self.params.noise_asd_m_s2_rthz * np.sqrt(self.fs_hz / 2)
 
     @property
-    def generator(self) -> np.random.Generator:
-        """The noise generator (replaced by :meth:`reset`): ``(n, 6)`` standard normal draws per block."""
+    def generator(self) -> NormalStream:
+        """The noise stream (replaced by :meth:`reset`): ``(n, 6)`` standard normal draws per block."""
         return self._rng
 
     def reset(self) -> None:
         """Back to sample 0 with the noise stream restarted from the seed."""
         self.first_sample = 0
-        self._rng = np.random.default_rng(self.params.seed)
+        self._rng = NormalStream(self.params.seed)
 
     def process(self, leg_acc: np.ndarray) -> AccelerometerBlock:
         """Readings for the true leg-axial accelerations ``leg_acc`` (6, n) [m/s^2]."""
@@ -159,17 +161,17 @@ class CasingAccelerometers:
     fs_hz : float
         Sample rate [Hz].
     seed : int or list of int
-        Seed of the noise generator (``numpy.random.default_rng``).
+        Seed of the noise stream (:class:`~dsp_kernels.normal.NormalStream`, seeded as ``numpy.random.default_rng``).
     """
 
     def __init__(self, asd: float, fs_hz: float, seed: int | list[int]) -> None:
         self.rms = float(asd) * np.sqrt(fs_hz / 2)
-        self._rng = np.random.default_rng(seed)
+        self._rng = NormalStream(seed)
         self.process(np.zeros((6, 0)))  # loads the compiled kernel now, not on the first block
 
     def process(self, a0: np.ndarray) -> np.ndarray:
         a = np.ascontiguousarray(a0, dtype=float)
         out = np.empty_like(a)
-        # noise drawn (n, 6) sample-major and added in one compiled pass (numpy's draws, to the bit)
+        # noise drawn (n, 6) sample-major and added in one compiled pass (the stream's draws, to the bit)
         add_white_noise(self._rng, self.rms, a, out)
         return out

@@ -21,6 +21,7 @@ from scipy import optimize, signal
 from stewart.excitation import BandLimitedRandomParams, MultiSine, MultiSineParams, noise_gain
 from stewart.linear import frequency_response
 from stewart.params import PlatformParams
+from dsp_kernels.normal import NormalStream
 
 #: Frequency step of the grid on which force-to-casing variance gains are integrated [Hz]; the platform's
 #: suspension peaks (zeta ~0.03 at ~22 Hz) are ~1.3 Hz wide, the band edges ~1 Hz.
@@ -57,7 +58,7 @@ class RandomForces:
                                  output="sos")
         self._active = np.flatnonzero(rms > 0)
         self._scale = (rms[self._active] / noise_gain(self.sos))[:, None]
-        self._rngs = [np.random.default_rng(seed + int(d)) for d in self._active]
+        self._rngs = [NormalStream(seed + int(d)) for d in self._active]
         self._zi = np.zeros((self.sos.shape[0], self._active.size, 2))
 
     def next(self, n: int) -> np.ndarray:
@@ -65,7 +66,7 @@ class RandomForces:
         if self._active.size:
             w = np.empty((self._active.size, n))
             for row, rng in zip(w, self._rngs, strict=True):
-                rng.standard_normal(out=row)
+                rng.fill(row)
             w *= self._scale
             out[self._active], self._zi = signal.sosfilt(self.sos, w, axis=-1, zi=self._zi)
         return out

@@ -24,6 +24,7 @@ from scipy import fft, signal
 
 from paramdoc import documented, param, table
 from stewart.params import CARTESIAN_AXES, check_scalar, frozen_array
+from dsp_kernels.normal import NormalStream
 
 PHASE_KINDS: tuple[str, ...] = ("schroeder", "random")
 #: Energy fraction of the impulse response left out of :func:`noise_gain` (its slowest pole's tail).
@@ -295,7 +296,7 @@ class BandLimitedRandom:
         self.reset()
 
     def reset(self) -> None:
-        self._rng = np.random.default_rng(self.params.seed)
+        self._rng = NormalStream(self.params.seed)
         self._zi = np.zeros((self.sos.shape[0], 2))
 
     def next(self, n: int) -> np.ndarray:
@@ -388,7 +389,7 @@ class FloorVibration:
         self.reset()
 
     def reset(self) -> None:
-        self._rng = np.random.default_rng(self.params.seed)
+        self._rng = NormalStream(self.params.seed)
         self._tail = np.zeros((6, self.params.numtaps - 1))
         self._buffer = np.zeros((6, 0))
 

@@ -5,6 +5,7 @@ import pytest
 from scipy import signal
 
 from dsp_kernels import compiled, daq, demodulation, modal
+from dsp_kernels.normal import NormalStream
 
 
 def _case(seed: int, m: int = 5, n: int = 24000):
@@ -140,19 +141,19 @@ def test_quantise_equals_numpy_to_the_bit_and_counts_the_clipped():
     assert clipped == np.count_nonzero((code == -top) | (code == top - 1)) > 0
 
 
-def test_draw_quantise_draws_numpys_stream_and_equals_quantise_to_the_bit():
-    """The noise drawn in the kernel is numpy's ``standard_normal((n, 6))`` stream, for any block split,
-    and the generator is left where numpy's draw leaves it."""
+def test_draw_quantise_draws_the_streams_noise_and_equals_quantise_to_the_bit():
+    """The noise drawn in the kernel is the stream's ``standard_normal((n, 6))``, for any block split, and
+    the stream is left where that draw leaves it."""
     rng = np.random.default_rng(8)
     n, rms, sens, bits = 24000, 0.3, 0.10197, 12  # few bits and a big signal: many readings clip
     q, top = 2 * 10.0 / 2**bits, 2 ** (bits - 1)
     a = 60.0 * rng.standard_normal((6, n))
-    ref_rng = np.random.default_rng(9)
+    ref_rng = NormalStream(9)
     noise = ref_rng.standard_normal((n, 6))
     code = np.clip(np.round(((a + noise.T * rms) * sens) / q), -top, top - 1)
     after = ref_rng.standard_normal(4)
     for block in (240, 1000, 24000):
-        gen = np.random.default_rng(9)
+        gen = NormalStream(9)
         volts, acc = np.empty((6, n)), np.empty((6, n))
         clipped = 0
         for k in range(0, n, block):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from dsp_kernels.normal import NormalStream
 from bench.config import build, load_config
 from stewart import geometry as g
 from stewart.accelerometers import (
@@ -115,11 +116,11 @@ def test_bad_input(params, bad):
         AccelerometerArray(params.accelerometer, FS).process(bad)
 
 
-def test_readings_are_numpys_noise_stream_from_the_seed(params, record):
-    """The compiled DAQ draws the seed's ``standard_normal((n, 6))`` stream (numpy's reference below)."""
+def test_readings_are_the_seeds_noise_stream(params, record):
+    """The compiled DAQ draws the seed's ``standard_normal((n, 6))`` stream (numpy's arithmetic below)."""
     p = params.accelerometer
     sensors = AccelerometerArray(p, FS)
-    noise = np.random.default_rng(p.seed).standard_normal((24000, 6))
+    noise = NormalStream(p.seed).standard_normal((24000, 6))
     a = record.leg_acceleration
     top = 2 ** (p.bits - 1)
     code = np.clip(np.round(((a + noise.T * sensors.noise_rms_m_s2) * p.sensitivity_v_per_m_s2) / sensors.quantum_v),

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from dsp_kernels.normal import NormalStream
 from stewart.accelerometers import CasingAccelerometers
 
 FS = 24000.0
@@ -33,7 +34,7 @@ def test_readings_are_numpys_noise_stream_from_the_seed():
     blocks of 240, 1000 and 24 000 samples."""
     rms = 3e-6 * np.sqrt(FS / 2)
     a0 = np.random.default_rng(1).standard_normal((6, 48000))
-    want = np.random.default_rng([4472, 7, 1]).standard_normal((48000, 6)).T * rms + a0
+    want = NormalStream([4472, 7, 1]).standard_normal((48000, 6)).T * rms + a0
     for block in (240, 1000, 24000):
         acc = CasingAccelerometers(3e-6, FS, [4472, 7, 1])
         np.testing.assert_array_equal(np.hstack([acc.process(a0[:, k:k + block]) for k in range(0, 48000, block)]),

@@ -59,13 +59,20 @@ def test_random_force_levels_unreachable_target_raises():
 
 
 def test_random_force_levels_reach_the_casing_rms(platform, excitation):
-    """Forces from the gains, run through the platform, give the intended casing RMS (within sampling)."""
+    """Forces from the gains, run through the platform, give the intended casing RMS (within sampling).
+
+    The casing responds mostly near the suspension's lightly damped modes, so its RMS over T seconds
+    scatters by about 8 % at T = 9 s (12 seeds); over 120 s by 1.0-1.4 %, which makes the 8 % tolerance
+    more than 5 standard deviations. The record runs in 10 s blocks (bounded memory)."""
     target = np.array([0.05, 0.05, 0.05, 0.25, 0.25, 0.25])
     gains = casing_variance_gains(platform, excitation.random, FS)
     forces = random_force_levels(gains, target)
     np.testing.assert_allclose(np.sqrt(gains @ forces**2), target, rtol=1e-6)
-    a0 = LinearPlatform(platform, FS).process(RandomForces(excitation.random, forces, FS, seed=1).next(240000))
-    np.testing.assert_allclose(a0.casing_acceleration[:, 24000:].std(axis=1), target, rtol=0.08)
+    plat, src = LinearPlatform(platform, FS), RandomForces(excitation.random, forces, FS, seed=1)
+    plat.process(src.next(24000))  # the start-up transient, not counted
+    blocks = [plat.process(src.next(240000)).casing_acceleration for _ in range(12)]
+    rms = np.sqrt(np.mean([np.mean(a**2, axis=1) for a in blocks], axis=0))
+    np.testing.assert_allclose(rms, target, rtol=0.08)
 
 
 def test_flat_casing_multisine_is_flat_at_the_casing(platform, excitation):
