@@ -56,16 +56,9 @@ def draw_cost_ns(n: int = 1_000_000, repeats: int = 3) -> tuple[float, float]:
     bench's :meth:`NormalStream.fill`, median of ``repeats`` fills of ``n``."""
     out = np.empty(n)
     rng, stream = np.random.default_rng(0), NormalStream(0)
-    ns = []
-    for fill in (lambda: rng.standard_normal(out=out), lambda: stream.fill(out)):
-        fill()
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fill()
-            times.append(time.perf_counter() - t0)
-        ns.append(1e9 * float(np.median(times)) / n)
-    return ns[0], ns[1]
+    numpy_s = _median_per_second(lambda _s: rng.standard_normal(out=out), 1, repeats)
+    bench_s = _median_per_second(lambda _s: stream.fill(out), 1, repeats)
+    return 1e9 * numpy_s / n, 1e9 * bench_s / n
 
 
 def _denominator(poles: np.ndarray) -> np.ndarray:

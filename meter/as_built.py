@@ -146,17 +146,11 @@ class SensorNoiseParams:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
 
 
-#: Samples of noise :class:`SensorNoise` draws ahead (2 draws each): one generator call per this many samples.
-NOISE_BUFFER_SAMPLES = 8192
-
-
 class SensorNoise:
     """Adds the sensors' white noise to [s1, s2] blocks.
 
     The noise stream (:class:`~dsp_kernels.normal.NormalStream`) draws sample after sample (both sensors
-    per sample), so any block
-    split gives the same noise as one whole record. The draws are made :data:`NOISE_BUFFER_SAMPLES`
-    samples ahead (the same stream, in the same order).
+    per sample), so any block split gives the same noise as one whole record.
 
     Parameters
     ----------
@@ -177,28 +171,14 @@ class SensorNoise:
                                      or run_seed < 0):
             raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
         self._rng = NormalStream(params.seed if run_seed is None else [params.seed, int(run_seed)])
-        self._ahead = np.empty((NOISE_BUFFER_SAMPLES, 2))
-        self._next = NOISE_BUFFER_SAMPLES  # first unused row of ``_ahead``
 
     def draws(self, n: int) -> np.ndarray:
-        """The standard normal draws of the next ``n`` samples, (n, 2) [s1, s2]: the stream's
+        """The standard normal draws of the next ``n`` samples, a new (n, 2) array [s1, s2]: the stream's
         ``standard_normal((n, 2))`` however the samples are asked for. The noise is ``rms_m`` times them
-        (callers that add it themselves: the instrument's compiled kernel). Possibly a view of the
-        draw-ahead buffer, valid until the next call."""
-        left = NOISE_BUFFER_SAMPLES - self._next
-        if n <= left:
-            self._next += n
-            return self._ahead[self._next - n:self._next]
+        (callers that add it themselves: the instrument's compiled kernel). One compiled fill per call:
+        no draw-ahead buffer is needed (numpy's generator had a per-call cost that one amortised)."""
         out = np.empty((n, 2))
-        out[:left] = self._ahead[self._next:]
-        rest = n - left
-        if rest >= NOISE_BUFFER_SAMPLES:
-            self._rng.fill(out[left:])
-            self._next = NOISE_BUFFER_SAMPLES
-        else:
-            self._rng.fill(self._ahead)
-            out[left:] = self._ahead[:rest]
-            self._next = rest
+        self._rng.fill(out)
         return out
 
     def process(self, y) -> np.ndarray:
