@@ -28,14 +28,20 @@ import sys
 import time
 import uuid
 
+import bench  # noqa: F401  (first: it sets OPENBLAS_NUM_THREADS=1 before numpy loads OpenBLAS, as the CLI does)
+import numpy as np
+import zenoh
+
 from bench.lab.executor import run_in_process
 from bench.runs.setup import campaign_runs, lab_setup
 from bench.config import ConfigError, load_config, merge
 from bench.lab.node_executor import NodeExecutor
-from bench.nodes.common import NODE_NAMES
+from bench.nodes.common import NODE_NAMES, stream_rates
+from bench.nodes.graph import GRAPH, Rate
 from bench.transport import keys
 from bench.transport.node import get_status
 from bench.transport.testing import free_port
+from dsp_kernels import compiled
 
 # Channels per published stream of each node (platform: casing 6 + accelerometers 6; meter: sensors 2,
 # casing accelerometers 6, drive 2, phase 2 at the decimated rate (1 by default)).
@@ -83,15 +89,56 @@ def add_stage_cpu(total: dict[str, float], result) -> None:
         total[k] += getattr(result.cpu, k)
 
 
+def stream_bytes(cfg, runs_done) -> tuple[float, float]:
+    """Sample bytes the nodes put on the data path over ``runs_done`` ((spec, simulated s) pairs), and the
+    bytes their consumers take off it (each stream once per consumer node) [B]. Spectra are left out
+    (a few hundred kB per run), so both are lower bounds."""
+    rates = stream_rates(cfg)
+    put = taken = 0.0
+    for spec, duration_s in runs_done:
+        n_total = int(round(duration_s * rates.fs_hz))
+        for stream in GRAPH.streams:
+            if stream.rate is Rate.SPECTRUM or not stream.when.applies(spec.drive_on):
+                continue
+            b = 8.0 * len(stream.channels) * rates.samples(stream, n_total)
+            put += b
+            taken += b * len(stream.consumers)
+    return put, taken
+
+
+def copy_cost_s_per_byte(block_bytes: int, repeats: int = 30) -> tuple[float, float]:
+    """Median CPU cost of the two copies zenoh-python's API adds to a block on the data path [s/B]: the
+    producer's ``ZShmMut[:] = bytes`` (a shared-memory buffer takes only bytes, no buffer protocol) and
+    the consumer's ``ZBytes.to_bytes()`` (a payload gives no view of its memory). Timed here on one
+    block of the campaign's size with a warm cache: in the pipeline they cost at least this."""
+    payload = np.random.default_rng(0).standard_normal(block_bytes // 8).tobytes()
+    provider = zenoh.shm.ShmProvider.default_backend(4 * len(payload))
+    into, out = [], []
+    for _ in range(repeats):
+        buf = provider.alloc(len(payload))
+        c0 = time.thread_time()
+        buf[:] = payload
+        into.append(time.thread_time() - c0)
+        zb = zenoh.ZBytes(payload)
+        c0 = time.thread_time()
+        zb.to_bytes()
+        out.append(time.thread_time() - c0)
+        del buf, zb
+        provider.garbage_collect()
+    return float(np.median(into)) / len(payload), float(np.median(out)) / len(payload)
+
+
 def campaign_comparison(duration_s: float | None) -> None:
     """Each run in process, then through the nodes, alternately (the machine's load drifts alike for both)."""
     cfg = bench_cfg()
+    compiled.warm_up()  # as each node does while it starts: neither path's first run pays numba's loading
     t0 = time.perf_counter()
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     prep = time.perf_counter() - t0  # setup and excitation planning: the same for both paths
     wall_in = wall_nodes = cpu_in = cpu_client = simulated = 0.0
     statuses = []
+    runs_done = []
     stage_cpu = {"in": dict.fromkeys(STAGES, 0.0), "nodes": dict.fromkeys(STAGES, 0.0)}
     t0 = time.perf_counter()
     with NodeExecutor(cfg, f"bn{uuid.uuid4().hex[:6]}") as ex:
@@ -109,6 +156,7 @@ def campaign_comparison(duration_s: float | None) -> None:
             cpu_client += time.process_time() - c0
             add_stage_cpu(stage_cpu["nodes"], result)
             simulated += result.duration_s  # the broadband run has its schedule's length
+            runs_done.append((spec, result.duration_s))
             statuses.append(ex.run_statuses())
         cpu1 = node_cpu(ex)
         pools = {n: get_status(ex.session, ex.bench, n).get("shared_memory") for n in NODE_NAMES}
@@ -129,6 +177,23 @@ def campaign_comparison(duration_s: float | None) -> None:
           "data), through the nodes / in process: " + ", ".join(
               f"{k} {stage_cpu['nodes'][k]:.2f} / {stage_cpu['in'][k]:.2f} s ({stage_cpu['nodes'][k] / stage_cpu['in'][k]:.2f}x)"
               for k in STAGES if stage_cpu["in"][k] > 0))
+    # What the nodes cannot avoid on this host: the stages' own work as the nodes run it, the in-process
+    # path's work outside the stages (encoding, decoding, bookkeeping: the same code), the two copies per
+    # block the zenoh-python API adds, and the router; on os.cpu_count() cores, or the busiest process.
+    put, taken = stream_bytes(cfg, runs_done)
+    into_s, out_s = copy_cost_s_per_byte(8 * 6 * setup.block_size)
+    copies = put * into_s + taken * out_s
+    stage_nodes = sum(stage_cpu["nodes"].values())
+    outside = cpu_in - sum(stage_cpu["in"].values())
+    cpu_min = stage_nodes + outside + copies + cpu_nodes.get("router", 0.0)
+    cores = os.cpu_count() or 1
+    wall_min = max(cpu_min / cores, max(stage_cpu["nodes"].values()))
+    print(f"  the nodes' unavoidable CPU on this host: their stages' own work {stage_nodes:.2f} s + the in-process "
+          f"path's work outside the stages (encode, decode, bookkeeping) {outside:.2f} s + the copies zenoh-python "
+          f"adds ({put / 1e9:.1f} GB into shared memory at {1e-9 / into_s:.1f} GB/s, {taken / 1e9:.1f} GB out at "
+          f"{1e-9 / out_s:.1f} GB/s: {copies:.2f} s) + the router {cpu_nodes.get('router', 0.0):.2f} s = "
+          f"{cpu_min:.2f} s; on {cores} cores the wall ratio cannot be below {wall_min / wall_in:.3f} (measured "
+          f"{wall_nodes / wall_in:.3f}, goal 0.6)")
     block = setup.block_size
     for node in ("platform", "meter"):
         samples = sum(s[node]["samples"] for s in statuses)
@@ -143,14 +208,14 @@ def campaign_comparison(duration_s: float | None) -> None:
 
 def tap_scaling(duration_s: float, taps: list[int], streams: str = "monitor") -> None:
     cfg = bench_cfg()
-    bench = f"bt{uuid.uuid4().hex[:6]}"
+    bench_name = f"bt{uuid.uuid4().hex[:6]}"
     setup = lab_setup(cfg, duration_s)
     runs = campaign_runs(setup)
     base = None
-    pattern = f"{keys.bench_root(bench)}/platform/{'monitor/' if streams == 'monitor' else ''}*"
+    pattern = f"{keys.bench_root(bench_name)}/platform/{'monitor/' if streams == 'monitor' else ''}*"
     print(f"extra `bench tap` subscribers on {pattern} ({len(runs)} runs of {duration_s:g} s; "
           f"each tap is a process of its own, competing for the same cores):")
-    with NodeExecutor(cfg, bench) as ex:
+    with NodeExecutor(cfg, bench_name) as ex:
         rendezvous = ex.params.rendezvous
         for n in [*taps, taps[0]]:  # the first count again at the end: the drift of the machine's load
             code = ("import sys; from bench.cli.tap import tap; "

@@ -47,3 +47,16 @@ def call_value(kernel, name: str, *args):
                 first_call_s[name] = time.perf_counter() - t0
                 return value
     return kernel(*args)
+
+
+def warm_up() -> float:
+    """Make this process's first kernel call cheap: one tiny compiled call, which loads numba's dispatch
+    and type machinery (about 0.3 s, once per process; each kernel's own cache load after it takes a few
+    ms). A node calls it while it starts, so its first run does not stall on it. Returns its time [s]."""
+    import numpy as np
+
+    from dsp_kernels.normal import NormalStream
+
+    t0 = time.perf_counter()
+    NormalStream(0).fill(np.zeros((1, 1)))
+    return time.perf_counter() - t0

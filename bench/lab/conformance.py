@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -196,6 +196,16 @@ class _Observed:
         if name == self._node:
             self.replies.setdefault(command, reply)
         return reply
+
+    def call_each(self, names: Sequence[str], command: str, payload: Mapping[str, Any], timeout_s: float,
+                  run_id: str) -> dict[str, Any]:
+        if command == "start_run":
+            for a in self._audits.values():
+                a.run_id = payload["run_id"]
+        replies = self._ex.call_each(names, command, payload, timeout_s, run_id)
+        if self._node in replies:
+            self.replies.setdefault(command, replies[self._node])
+        return replies
 
 
 def _drain(audits: Mapping[str, StreamAudit], timeout_s: float) -> None:

@@ -3,8 +3,9 @@ this process on the in-memory bus.
 
 :func:`execute_run` is the one execution path. It talks to the bench through a :class:`BenchClient`:
 
-1. ``cmd/start_run`` to every node in the dataflow graph's start order (consumers first, the source
-   last); a node that refuses (bad config or command) raises :class:`RunIncomplete` naming it and why;
+1. ``cmd/start_run`` to every node but the source at once (:meth:`BenchClient.call_each`: they prepare
+   side by side), then to the source (the dataflow graph's start order ends with it); a node that refuses
+   (bad config or command) raises :class:`RunIncomplete` naming it and why;
 2. let the source stream (:meth:`BenchClient.drive`: in process, the controller's and the platform's loops
    run here),
    watching liveliness and ``cmd/run_status``: a node that reports an error, or is lost, ends the run;
@@ -23,7 +24,7 @@ from __future__ import annotations
 import time
 import uuid
 from dataclasses import replace
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -69,6 +70,11 @@ class BenchClient(Protocol):
         """A command's result (CommandError naming the node, RunIncomplete if a node is lost meanwhile)."""
         ...
 
+    def call_each(self, nodes: Sequence[str], command: str, payload: Mapping[str, Any], timeout_s: float,
+                  run_id: str) -> dict[str, Any]:
+        """:meth:`call` on each of ``nodes``, by node (at once where the nodes are processes)."""
+        ...
+
     def check_alive(self, run_id: str) -> None:
         """RunIncomplete naming the first node that is gone."""
         ...
@@ -100,12 +106,16 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
     payload = setup_payload(run_id, setup, spec)
     replies: dict[str, Any] = {}
     try:
-        for name in START_ORDER:
+        # Every node but the source first, side by side: they only answer their inputs, which the source
+        # begins once it is armed (the consumers-first order matters only against the source).
+        *armed_first, source = START_ORDER
+        try:
             client.check_alive(run_id)
-            try:
-                replies[name] = client.call(name, "start_run", payload, start_timeout_s, run_id)
-            except CommandError as exc:
-                raise RunIncomplete(f"run {spec.name} not started: {exc}") from None
+            replies.update(client.call_each(armed_first, "start_run", payload, start_timeout_s, run_id))
+            client.check_alive(run_id)
+            replies[source] = client.call(source, "start_run", payload, start_timeout_s, run_id)
+        except CommandError as exc:
+            raise RunIncomplete(f"run {spec.name} not started: {exc}") from None
         client.drive(progress)
         status = watch(client, run_id, n_total, None if client.drives_source else progress)
         check_complete(status, spec, n_total, stream_rates(setup.cfg), setup.block_size)
@@ -272,6 +282,10 @@ class InProcessExecutor:
     # -------------------------------------------------------------- BenchClient
     def call(self, node: str, command: str, payload: Mapping[str, Any], timeout_s: float, run_id: str) -> Any:
         return self.hub.call(node, command, payload)
+
+    def call_each(self, nodes: Sequence[str], command: str, payload: Mapping[str, Any], timeout_s: float,
+                  run_id: str) -> dict[str, Any]:
+        return {node: self.hub.call(node, command, payload) for node in nodes}
 
     def check_alive(self, run_id: str) -> None:
         """In-process nodes cannot be lost."""

@@ -33,7 +33,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
@@ -360,27 +360,54 @@ class NodeExecutor:
     def call(self, name: str, command: str, payload: Mapping[str, Any], timeout_s: float, run_id: str) -> Any:
         """A command's result, watching liveliness while it waits: a node lost meanwhile raises
         :class:`RunIncomplete` at once instead of after ``timeout_s``."""
-        what = f"command {command!r} on node {name!r} of bench {self.bench!r}"
+        return self.call_each((name,), command, payload, timeout_s, run_id)[name]
+
+    def call_each(self, names: Sequence[str], command: str, payload: Mapping[str, Any], timeout_s: float,
+                  run_id: str) -> dict[str, Any]:
+        """:meth:`call` on each of ``names`` at once (all queries sent, then their replies taken as they
+        come): the nodes work on the command side by side. Once every node has answered (or its query
+        has ended), the first failure in ``names`` order raises (CommandError naming its node), so the
+        error does not depend on which node answered first."""
+        body = json.dumps(dict(payload))
         t0 = time.monotonic()
-        replies = self.session.get(keys.command(self.bench, name, command), payload=json.dumps(dict(payload)),
-                                   timeout=timeout_s)
+        pending = {name: self.session.get(keys.command(self.bench, name, command), payload=body, timeout=timeout_s)
+                   for name in names}
+        out: dict[str, Any] = {}
+        failed: dict[str, CommandError] = {}
+        ended = False
         while True:
-            try:
-                reply = replies.try_recv()
-            except zenoh.ZError:  # the query ended without a reply
-                waited = time.monotonic() - t0
-                # Early, it ended because the node or the router went: name that, not the query.
-                deadline = time.monotonic() + 2 * self.params.link_settle_s
-                while time.monotonic() < deadline:
-                    self.check_alive(run_id)
-                    time.sleep(self.params.call_poll_s)
-                raise CommandError(f"{what}: no reply (the query ended after {waited:.1f} s of {timeout_s} s; "
-                                   f"is the node running?)") from None
-            if reply is not None:
-                self.check_replier(name, reply, what)
-                return decode_zenoh_reply(reply, what)
+            for name, replies in pending.items():
+                if name in out or name in failed:
+                    continue
+                what = f"command {command!r} on node {name!r} of bench {self.bench!r}"
+                try:
+                    reply = replies.try_recv()
+                except zenoh.ZError:  # the query ended without a reply
+                    failed[name] = CommandError(f"{what}: no reply (the query ended after "
+                                                f"{time.monotonic() - t0:.1f} s of {timeout_s} s; is the node running?)")
+                    ended = True
+                    continue
+                if reply is None:
+                    continue
+                try:
+                    self.check_replier(name, reply, what)
+                    out[name] = decode_zenoh_reply(reply, what)
+                except CommandError as exc:
+                    failed[name] = exc
+            if len(out) + len(failed) == len(pending):
+                break
             self.check_alive(run_id)
             time.sleep(self.params.call_poll_s)
+        if ended:
+            # Early, a query ends because the node or the router went: name that, not the query.
+            deadline = time.monotonic() + 2 * self.params.link_settle_s
+            while time.monotonic() < deadline:
+                self.check_alive(run_id)
+                time.sleep(self.params.call_poll_s)
+        for name in names:
+            if name in failed:
+                raise failed[name]
+        return out
 
     def check_replier(self, name: str, reply: zenoh.Reply, what: str) -> None:
         """CommandError unless ``reply`` comes from node ``name``'s own session (the zenoh id the launcher

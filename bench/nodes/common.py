@@ -22,6 +22,7 @@ the node's is refused with an error naming both values.
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -86,6 +87,21 @@ def setup_payload(run_id: str, setup: LabSetup, spec: RunSpec) -> dict:
 START_FIELDS = ("run_id", "config_toml", "spec", "duration_s", "block_size")
 
 
+@functools.lru_cache(maxsize=4)
+def _run_setup(config_toml: str, duration_s: float, block_size: int) -> tuple[Mapping[str, Any], LabSetup]:
+    """The config tree and the validated setup of a run (ConfigError naming what is wrong).
+
+    Cached: a campaign's runs share one config, and building the setup (the models, the excitation
+    plans) took ~25 ms of each node's CPU per run, with the other nodes waiting. The in-process path
+    builds it once per campaign as well; :class:`~bench.runs.setup.LabSetup` is frozen."""
+    try:
+        tree = tomllib.loads(config_toml)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config_toml is not valid TOML: {exc}") from None
+    cfg = merge(default_config(), tree)
+    return cfg, lab_setup(cfg, duration_s, block_size)  # ConfigError for negative duration, Nyquist, ...
+
+
 def parse_run_request(payload: Mapping[str, Any], rates: StreamRates,
                       max_run_s: float = TransportParams.max_run_s) -> RunRequest:
     """Validate a ``start_run`` payload and build the run's setup.
@@ -109,11 +125,6 @@ def parse_run_request(payload: Mapping[str, Any], rates: StreamRates,
         raise ValueError(f"run_id must be a string of 1..{RUN_ID_MAX_LEN} characters, got {run_id!r}")
     if not isinstance(payload["config_toml"], str):
         raise ValueError("config_toml must be a string of TOML")
-    try:
-        tree = tomllib.loads(payload["config_toml"])
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config_toml is not valid TOML: {exc}") from None
-    cfg = merge(default_config(), tree)
     duration, block = payload["duration_s"], payload["block_size"]
     if isinstance(duration, bool) or not isinstance(duration, int | float):
         raise ValueError(f"duration_s must be a number, got {duration!r}")
@@ -122,7 +133,7 @@ def parse_run_request(payload: Mapping[str, Any], rates: StreamRates,
     if duration > max_run_s:
         raise ValueError(f"duration_s = {duration} s is longer than this node accepts ({max_run_s} s, "
                          f"[transport] max_run_s)")
-    setup = lab_setup(cfg, float(duration), block)  # ConfigError for negative duration, Nyquist, ...
+    cfg, setup = _run_setup(payload["config_toml"], float(duration), block)
     run_rates = stream_rates(cfg)
     if run_rates != rates:
         raise ValueError(f"the run's stream rates (experiments.fs_hz = {run_rates.fs_hz}, "

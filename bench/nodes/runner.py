@@ -10,6 +10,7 @@ from bench.nodes.common import configure_logging, stream_rates
 from bench.nodes.graph import StreamRates
 from bench.transport.node import Node
 from bench.transport.session import TransportParams
+from dsp_kernels import compiled
 
 
 @contextmanager
@@ -21,6 +22,7 @@ def open_node(name: str, bench: str, connect: list[str] | None, listen: list[str
     cfg = load_config(config)
     params = build(TransportParams, cfg["transport"], "transport")
     rates = stream_rates(cfg)
+    compiled.warm_up()  # before the node is seen alive: its first run then starts without that stall
     with Node(bench, name, params, connect=connect or None, listen=listen or None,
               config_file=zenoh_config) as node:
         yield node, rates
