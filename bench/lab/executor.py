@@ -64,7 +64,11 @@ class BenchClient(Protocol):
     stall_timeout_s: float
     """A run without estimator progress for this long fails [s]."""
     poll_s: float
-    """Interval of the watch loop [s]."""
+    """Interval of the watch loop's liveliness check [s]."""
+    status_every_s: float
+    """Shortest interval of its ``run_status`` queries [s] (:func:`next_status_in`)."""
+    status_max_every_s: float
+    """Longest interval of its ``run_status`` queries [s]."""
 
     def call(self, node: str, command: str, payload: Mapping[str, Any], timeout_s: float, run_id: str) -> Any:
         """A command's result (CommandError naming the node, RunIncomplete if a node is lost meanwhile)."""
@@ -157,13 +161,30 @@ def execute_run(client: BenchClient, setup: LabSetup, spec: RunSpec, progress: P
                      control, cpu)
 
 
+def next_status_in(samples: int, n_total: int, elapsed_s: float, every_s: float, max_every_s: float) -> float:
+    """When to ask the nodes' ``run_status`` next [s from now]: after half the time the run has left at the
+    estimator's rate so far (``samples`` of ``n_total`` in ``elapsed_s``), within [``every_s``, ``max_every_s``];
+    ``every_s`` before any progress and once the estimator has every sample (the nodes finishing)."""
+    if samples <= 0 or samples >= n_total or elapsed_s <= 0:
+        return every_s
+    left_s = (n_total - samples) * elapsed_s / samples
+    return min(max(0.5 * left_s, every_s), max_every_s)
+
+
 def watch(client: BenchClient, run_id: str, n_total: int, progress: Progress | None) -> dict[str, Any]:
-    """Wait until every node reports the run done; RunIncomplete for an error, a lost node, a stall."""
+    """Wait until every node reports the run done; RunIncomplete for an error, a lost node, a stall.
+
+    Liveliness is checked every ``client.poll_s``; ``run_status`` is queried as :func:`next_status_in`
+    says (often near the run's end, seldom in the middle of a long one)."""
     reported = 0
-    last_samples, t_progress = -1, time.monotonic()
+    t0 = time.monotonic()
+    last_samples, t_progress, next_status = -1, t0, t0
     while True:
         client.check_alive(run_id)
         now = time.monotonic()
+        if now < next_status:
+            time.sleep(min(client.poll_s, next_status - now))
+            continue
         runs = client.run_statuses()
         for name in NODE_NAMES:
             run = runs[name]
@@ -188,7 +209,9 @@ def watch(client: BenchClient, run_id: str, n_total: int, progress: Progress | N
         if now - t_progress >= client.stall_timeout_s:
             raise RunIncomplete(f"run incomplete: no progress for {client.stall_timeout_s:g} s; "
                                 f"{behind(runs, n_total)}")
-        time.sleep(client.poll_s)
+        next_status = now + next_status_in(max(last_samples, 0), n_total, now - t0, client.status_every_s,
+                                           client.status_max_every_s)
+        time.sleep(min(client.poll_s, next_status - now))
 
 
 def behind(runs: Mapping[str, Any], n_total: int) -> str:
@@ -247,7 +270,7 @@ class InProcessExecutor:
 
     drives_source = True
     stall_timeout_s = 0.0  # nothing can progress once drive() has returned
-    poll_s = 0.0
+    poll_s = status_every_s = status_max_every_s = 0.0
 
     def __init__(self, cfg: Mapping[str, Any]):
         self.cfg = cfg

@@ -144,6 +144,8 @@ class NodeExecutor:
         self.log_dir = None if log_dir is None else Path(log_dir)
         self.stall_timeout_s = self.params.stall_timeout_s if stall_timeout_s is None else float(stall_timeout_s)
         self.poll_s = self.params.run_poll_s
+        self.status_every_s = self.params.run_status_every_s
+        self.status_max_every_s = self.params.run_status_max_every_s
         self.identities = identities
         self.launcher: Launcher | None = None
         self.session = None

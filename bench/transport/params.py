@@ -19,7 +19,7 @@ _SECONDS = (
     "query_timeout_s", "ready_timeout_s", "stop_grace_s", "down_timeout_s", "shutdown_timeout_s",
     "launcher_poll_s", "parent_poll_s", "shutdown_delay_s", "gone_poll_s", "shutdown_resend_s", "thread_join_timeout_s",
     "match_poll_s", "log_interval_s", "queue_put_poll_s", "subscriber_close_timeout_s", "run_poll_s",
-    "run_status_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
+    "run_status_every_s", "run_status_max_every_s", "run_status_timeout_s", "call_poll_s", "start_run_timeout_s", "result_timeout_s",
     "abort_timeout_s", "stall_timeout_s", "idle_poll_s", "max_run_s", "heartbeat_s", "hung_after_s",
     "silent_after_s", "link_settle_s", "recover_s", "drive_wait_s", "monitor_interval_s", "data_shm_wait_poll_s",
 )
@@ -245,7 +245,17 @@ class TransportParams:
         "Executor: liveliness check interval during a run (a lost node is reported within this plus the "
         "abort calls).",
     )
-    run_status_every_s: float = param(0.05, "s", "Executor: cmd/run_status interval during a run.")
+    run_status_every_s: float = param(
+        0.05, "s",
+        "Executor: the shortest cmd/run_status interval during a run (near its end, and before the estimator "
+        "reports progress): the run's end is seen within this.",
+    )
+    run_status_max_every_s: float = param(
+        0.5, "s",
+        "Executor: the longest cmd/run_status interval. Mid-run the next query comes after half the time left at "
+        "the estimator's rate so far, within [run_status_every_s, this]: fewer queries for the nodes to serve, "
+        "and progress (and a stall) is seen this fresh. Liveliness is watched every run_poll_s regardless.",
+    )
     run_status_timeout_s: float = param(
         0.5, "s", "Executor: timeout of one run_status query (short: liveliness is the main watch)."
     )
@@ -306,6 +316,9 @@ class TransportParams:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0 s, got {value!r}")
+        if self.run_status_every_s > self.run_status_max_every_s:
+            raise ValueError(f"run_status_every_s ({self.run_status_every_s} s) must not exceed run_status_max_every_s "
+                             f"({self.run_status_max_every_s} s)")
         w = self.data_shm_wait_s
         if isinstance(w, bool) or not (isinstance(w, int | float) and math.isfinite(w) and w >= 0):
             raise ValueError(f"data_shm_wait_s must be >= 0 s, got {w!r}")
