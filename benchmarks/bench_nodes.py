@@ -5,9 +5,15 @@ Prints:
 * the wall time of the default campaign's runs in process and through the nodes (router + three nodes
   on loopback, started once; the runs alternate between the two paths so the machine's drifting load
   affects both alike), their ratio (goal, issue 10: <= 0.6, the processes overlapping as a pipeline),
-  simulated time / wall time, and the CPU time of each path (every process); then the CPU time of each
+  simulated time / wall time, and the CPU time of each path (every process; numba's loading is done
+  before, in this process and in each node while it starts, so neither path's first run pays it); then the CPU time of each
   stage's own work (the node's library calls, ``RunResult.cpu``) on both paths: what the same calls cost in
   a node process against one process;
+* the nodes' unavoidable CPU on this host and the wall ratio it allows: their stages' own work, the
+  in-process path's work outside the stages (the same encoding, decoding and bookkeeping), the two
+  copies per block that zenoh-python's API adds (into a shared-memory buffer, out of a payload; timed
+  here on one block, warm), and the router, over the cores (or the busiest stage): what the pipeline
+  would reach if the nodes' own transport code cost nothing more and the stages overlapped perfectly;
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
   platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
