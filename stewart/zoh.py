@@ -43,12 +43,16 @@ class Projection:
         Selected feedthrough per input v.
     has_d : bool
         Whether d has a nonzero entry.
+    cd : (r, n_w + q) array
+        ``[c, d]``: with a feedthrough, the outputs are one product of it with the states stacked on the
+        inputs (one pass over the block instead of two products and a sum).
     """
 
     g: np.ndarray
     c: np.ndarray
     d: np.ndarray
     has_d: bool
+    cd: np.ndarray
 
 
 class ModalZOH:
@@ -153,8 +157,9 @@ class ModalZOH:
         if input_map.ndim != 2 or input_map.shape[0] != self.n_inputs:
             raise ValueError(f"input_map must have {self.n_inputs} rows, got shape {input_map.shape}")
         d = np.ascontiguousarray(self._d[rows] @ input_map)
-        return Projection(np.ascontiguousarray(self._in @ input_map), np.ascontiguousarray(self._out[rows]), d,
-                          bool(np.any(d)))
+        c = np.ascontiguousarray(self._out[rows])
+        return Projection(np.ascontiguousarray(self._in @ input_map), c, d, bool(np.any(d)),
+                          np.ascontiguousarray(np.hstack([c, d])))
 
     def process_projected(self, v: np.ndarray, proj: Projection) -> np.ndarray:
         """The outputs ``rows`` of :meth:`process` for ``u = input_map @ v`` (``proj`` from
@@ -162,13 +167,15 @@ class ModalZOH:
         Equal to ``process(input_map @ v)[rows]`` to rounding (the products are associated differently)."""
         k = v.shape[1]
         w = proj.g @ v
-        z = np.empty((w.shape[0], k))
+        n_w = w.shape[0]
+        # with a feedthrough the states go into the top rows of [z; v], for one product with [c, d]
+        zv = np.empty((n_w + v.shape[0], k) if proj.has_d else (n_w, k))
         real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
-                            self._zi_a, self._zi_b, w, z)
-        y = proj.c @ z
-        if proj.has_d:
-            y += proj.d @ v
-        return y
+                            self._zi_a, self._zi_b, w, zv[:n_w])
+        if not proj.has_d:
+            return proj.c @ zv
+        zv[n_w:] = v
+        return proj.cd @ zv
 
     def process(self, u: np.ndarray) -> np.ndarray:
         """Outputs y (p, k) for the inputs u (m, k); the state carries over to the next call."""
