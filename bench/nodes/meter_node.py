@@ -116,7 +116,7 @@ def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh
     """Run the meter node until SIGINT/SIGTERM, ``cmd/shutdown`` or the launcher's exit."""
     from bench.nodes.runner import open_node
 
-    with open_node("meter", bench, connect, listen, zenoh_config, config) as (node, rates):
+    with open_node("meter", bench, connect, listen, zenoh_config, config, compiled_kernels=True) as (node, rates):
         m = MeterNode(node, rates)
         m.ready()
         node.wait()

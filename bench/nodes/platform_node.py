@@ -143,7 +143,8 @@ def serve(bench: str, connect: list[str] | None, listen: list[str] | None, zenoh
     """Run the platform node until SIGINT/SIGTERM, ``cmd/shutdown`` or the launcher's exit."""
     from bench.nodes.runner import open_node
 
-    with open_node("platform", bench, connect, listen, zenoh_config, config) as (node, rates):
+    with open_node("platform", bench, connect, listen, zenoh_config, config,
+                   compiled_kernels=True) as (node, rates):
         p = PlatformNode(node, rates, realtime, node.params.idle_poll_s)
         p.ready()
         p.loop()
