@@ -39,10 +39,8 @@ class Projection:
         Modal inputs per input v (ZOH gain included).
     c : (r, n_w) array
         Selected outputs per modal state.
-    d : (r, q) array
-        Selected feedthrough per input v.
     has_d : bool
-        Whether d has a nonzero entry.
+        Whether the selected feedthrough d (r, q) per input v has a nonzero entry.
     cd : (r, n_w + q) array
         ``[c, d]``: with a feedthrough, the outputs are one product of it with the states stacked on the
         inputs (one pass over the block instead of two products and a sum).
@@ -50,7 +48,6 @@ class Projection:
 
     g: np.ndarray
     c: np.ndarray
-    d: np.ndarray
     has_d: bool
     cd: np.ndarray
 
@@ -158,7 +155,7 @@ class ModalZOH:
             raise ValueError(f"input_map must have {self.n_inputs} rows, got shape {input_map.shape}")
         d = np.ascontiguousarray(self._d[rows] @ input_map)
         c = np.ascontiguousarray(self._out[rows])
-        return Projection(np.ascontiguousarray(self._in @ input_map), c, d, bool(np.any(d)),
+        return Projection(np.ascontiguousarray(self._in @ input_map), c, bool(np.any(d)),
                           np.ascontiguousarray(np.hstack([c, d])))
 
     def process_projected(self, v: np.ndarray, proj: Projection) -> np.ndarray:
