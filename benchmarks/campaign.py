@@ -73,8 +73,8 @@ def first_run_cost() -> tuple[float, float]:
             "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
             "d.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
             "from dsp_kernels import instrument as m; m.meter_segment(z((8, 4)), 0, 0, 8, 0, 1.0, 0.0, 0.1, 1.0, "
-            "z((8, 2)), z(2, complex), z((8, 2)), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
-            "z(8), z(8), z(8), z((4, 8)), z((2, 8))); "
+            "z((8, 2)), z(2, complex), np.ones(4, np.uint64), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
+            "z(8), z(8), z(8), z((2, 8))); "
             "m.modal_outputs(z((8, 4)), z((8, 2)), z(2, complex), z((2, 8))); "
             "from dsp_kernels.normal import NormalStream; NormalStream(0).fill(z((8, 2))); "
             "print(time.perf_counter() - t0)")

@@ -7,7 +7,9 @@ Per sample k of a segment, in one loop (no temporaries, the state in registers):
 2. the tube's sensor outputs y = Re(C_w q_k) from the modal states before the sample, then the exact-ZOH
    modal recursion q_{k+1} = p q_k + B_g u_k on u = [M_k; a0_k] (Eq. 8, as
    :func:`dsp_kernels.modal.modal_recursion` runs it, :mod:`meter.simulation`);
-3. the sensors' white noise, rms times the draws the caller passes (:meth:`meter.as_built.SensorNoise.draws`);
+3. the sensors' white noise, rms times standard normal draws of the sensors' stream
+   (:class:`~dsp_kernels.normal.NormalStream`, drawn as the kernel goes: s1 then s2 per sample, the draws
+   :meth:`meter.as_built.SensorNoise.draws` would give);
 4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta);
 5. the demodulator's mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the
    arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`, and the phasor whose argument is the
@@ -27,6 +29,7 @@ import numba
 import numpy as np
 
 from dsp_kernels.compiled import call
+from dsp_kernels.normal import FI, KI, WI, normal_from
 
 #: The reference's sine and cosine are computed exactly at period positions that are multiples of this,
 #: and by rotation in between.
@@ -37,13 +40,12 @@ P_RE, P_IM, C0_RE, C0_IM, C1_RE, C1_IM, BM_RE, BM_IM = range(8)
 
 
 @numba.njit(cache=True, nogil=True)
-def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, noise,
-                   noise_rms, sos, zi, fit, s, moment, frequency, theta_out, filtered, phasor):  # pragma: no cover
+def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz, modes, q, noise_state,
+                   ki, wi, fi, noise_rms, sos, zi, fit, s, moment, frequency, theta_out, phasor):  # pragma: no cover
     m = q.size
     n_sections = sos.shape[0]
-    # One local array for the modal states and the output terms (rows Re q, Im q, s1 terms, s2 terms):
-    # one base pointer lets the compiler see the rows do not overlap and use vector instructions.
-    st = np.empty((4, m))
+    # The modal states (rows Re q, Im q) in a local array: the loop keeps them apart from the caller's.
+    st = np.empty((2, m))
     for i in range(m):
         st[0, i] = q[i].real
         st[1, i] = q[i].imag
@@ -63,6 +65,7 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
         cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
         j += 1
     acc_ys, acc_yc, acc_ss, acc_sc, acc_cc = fit[0], fit[1], fit[2], fit[3], fit[4]
+    r0, r1, r2, r3 = noise_state[0], noise_state[1], noise_state[2], noise_state[3]
     for k in range(length):
         j = offset + k
         th = phase0 + step * float(j)
@@ -75,22 +78,22 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
         mk = amplitude * cr
         moment[t] = mk
         frequency[t] = frequency_hz
-        for i in range(m):
-            a = st[0, i]
-            b = st[1, i]
-            # Sensor terms from the state before the sample (D = 0), then q <- p q + B_g [M; a0].
-            st[2, i] = modes[C0_RE, i] * a - modes[C0_IM, i] * b
-            st[3, i] = modes[C1_RE, i] * a - modes[C1_IM, i] * b
-            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + (w[tw, i] + modes[BM_RE, i] * mk)
-            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + (w[tw, m + i] + modes[BM_IM, i] * mk)
         y0 = 0.0
         y1 = 0.0
         for i in range(m):
-            y0 += st[2, i]
-            y1 += st[3, i]
+            a = st[0, i]
+            b = st[1, i]
+            # Sensor terms from the state before the sample (D = 0), summed in mode order as they come,
+            # then q <- p q + B_g [M; a0].
+            y0 += modes[C0_RE, i] * a - modes[C0_IM, i] * b
+            y1 += modes[C1_RE, i] * a - modes[C1_IM, i] * b
+            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + (w[tw, i] + modes[BM_RE, i] * mk)
+            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + (w[tw, m + i] + modes[BM_IM, i] * mk)
         if noise_rms != 0.0:
-            y0 = y0 + noise_rms * noise[k, 0]
-            y1 = y1 + noise_rms * noise[k, 1]
+            d0, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
+            d1, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
+            y0 = y0 + noise_rms * d0
+            y1 = y1 + noise_rms * d1
         s[0, t] = y0
         s[1, t] = y1
         ya = 0.5 * (y0 - y1)
@@ -114,13 +117,12 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
                 z[0, sec, c] = g1 * xc - g4 * yc + z[1, sec, c]
                 z[1, sec, c] = g2 * xc - g5 * yc
                 x[c] = yc
-        for c in range(4):
-            filtered[c, t] = x[c]
         # -z1 conj(z2), z_i = LPF(2 s_i sin) + i LPF(2 s_i cos): its argument is Delta phi (Eq. 23-24, 14).
         phasor[0, t] = -(x[0] * x[2] + x[1] * x[3])
         phasor[1, t] = x[0] * x[3] - x[1] * x[2]
         cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
     fit[0], fit[1], fit[2], fit[3], fit[4] = acc_ys, acc_yc, acc_ss, acc_sc, acc_cc
+    noise_state[0], noise_state[1], noise_state[2], noise_state[3] = r0, r1, r2, r3
     for i in range(m):
         q[i] = complex(st[0, i], st[1, i])
     for sec in range(n_sections):
@@ -131,9 +133,9 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
 
 def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: int, amplitude: float,
                   phase0: float, step: float, frequency_hz: float, modes: np.ndarray, q: np.ndarray,
-                  noise: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
+                  noise_state: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray, fit: np.ndarray,
                   s: np.ndarray, moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray,
-                  filtered: np.ndarray, phasor: np.ndarray) -> None:
+                  phasor: np.ndarray) -> None:
     """The meter's tube, sensors, drive reference and demodulator mixing + low-pass over one segment, in place.
 
     The segment is samples ``start .. start + length - 1`` of the block arrays, positions
@@ -159,11 +161,12 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
         s1 and of s2 (y = Re(c q)), and of the ZOH input gain of M_act (rows :data:`P_RE` .. :data:`BM_IM`).
     q : (m,) complex128
         Modal states before the segment (in/out).
-    noise : (length, 2) float64
-        The sensors' standard normal draws for the segment's samples [s1, s2] (not read if ``noise_rms`` is 0:
-        then any array).
+    noise_state : (4,) uint64
+        The sensors' noise stream (:attr:`dsp_kernels.normal.NormalStream.state`, advanced in place): per
+        sample one standard normal draw for s1, then one for s2 (neither read nor advanced if ``noise_rms``
+        is 0).
     noise_rms : float
-        Sensor noise RMS [m]: s_i = y_i + noise_rms noise[k, i].
+        Sensor noise RMS [m]: s_i = y_i + noise_rms draw_i.
     sos : (n_sections, 6) float64
         Demodulator low-pass sections (a0 = 1).
     zi : (n_sections, 4, 2) float64
@@ -174,37 +177,33 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
         Output: measured s1, s2 [m].
     moment, frequency, theta : (n,) float64
         Output: drive moment [N m], drive frequency [Hz], reference phase [rad].
-    filtered : (4, n) float64
-        Output: low-passed s1 2 sin, s1 2 cos, s2 2 sin, s2 2 cos [m] (f0 .. f3).
     phasor : (2, n) float64
-        Output: Re and Im of -z1 conj(z2) with z1 = f0 + i f1, z2 = f2 + i f3 [m^2], whose argument is
+        Output: Re and Im of -z1 conj(z2) with z1 = f0 + i f1, z2 = f2 + i f3 [m^2], f0 .. f3 the low-passed
+        s1 2 sin, s1 2 cos, s2 2 sin, s2 2 cos [m] (not kept: ``zi`` holds their state); its argument is
         Delta phi = phi1 - phi2 + pi (Eq. 23-24, 14).
     """
     call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
-         modes, q, noise, noise_rms, sos, zi, fit, s, moment, frequency, theta, filtered, phasor)
+         modes, q, noise_state, KI, WI, FI, noise_rms, sos, zi, fit, s, moment, frequency, theta, phasor)
 
 
 @numba.njit(cache=True, nogil=True)
 def _modal_outputs(w, modes, q, y):  # pragma: no cover
     m = q.size
     n = w.shape[0]
-    st = np.empty((4, m))  # as in _meter_segment: Re q, Im q, output terms
+    st = np.empty((2, m))  # as in _meter_segment: Re q, Im q
     for i in range(m):
         st[0, i] = q[i].real
         st[1, i] = q[i].imag
     for t in range(n):
-        for i in range(m):
-            a = st[0, i]
-            b = st[1, i]
-            st[2, i] = modes[C0_RE, i] * a - modes[C0_IM, i] * b
-            st[3, i] = modes[C1_RE, i] * a - modes[C1_IM, i] * b
-            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + w[t, i]
-            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + w[t, m + i]
         y0 = 0.0
         y1 = 0.0
         for i in range(m):
-            y0 += st[2, i]
-            y1 += st[3, i]
+            a = st[0, i]
+            b = st[1, i]
+            y0 += modes[C0_RE, i] * a - modes[C0_IM, i] * b
+            y1 += modes[C1_RE, i] * a - modes[C1_IM, i] * b
+            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + w[t, i]
+            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + w[t, m + i]
         y[0, t] = y0
         y[1, t] = y1
     for i in range(m):

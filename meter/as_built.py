@@ -172,6 +172,13 @@ class SensorNoise:
             raise ValueError(f"run_seed must be a non-negative integer, got {run_seed!r}")
         self._rng = NormalStream(params.seed if run_seed is None else [params.seed, int(run_seed)])
 
+    @property
+    def stream_state(self) -> np.ndarray:
+        """The noise stream's state (:attr:`~dsp_kernels.normal.NormalStream.state`, 4 uint64), for compiled
+        kernels that draw as they go and advance it in place (the instrument's): the same stream as
+        :meth:`draws`."""
+        return self._rng.state
+
     def draws(self, n: int) -> np.ndarray:
         """The standard normal draws of the next ``n`` samples, a new (n, 2) array [s1, s2]: the stream's
         ``standard_normal((n, 2))`` however the samples are asked for. The noise is ``rms_m`` times them

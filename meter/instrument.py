@@ -8,7 +8,7 @@ boundaries of the absolute sample index; per segment, one pass of the compiled k
    a period, hence causal);
 2. the tube (Eq. 8 with u = [M_act; a0], the exact-ZOH modal recursion of :class:`ModalSimulator`) and
    its sensor outputs;
-3. the sensors' noise (:meth:`~meter.as_built.SensorNoise.draws`, its stream);
+3. the sensors' noise (:class:`~meter.as_built.SensorNoise`'s stream, drawn as the kernel goes);
 4. the drive's phase-detector sums on the measured y_act = (s1 - s2)/2 (:class:`~meter.drive.Drive`,
    whose loops update at the period's end);
 5. the demodulator's mixing and low-pass (:class:`~meter.demodulator.PhaseDemodulator`), whose phases
@@ -35,10 +35,6 @@ from meter.simulation import ModalSimulator
 #: Samples per chunk of the casing's modal inputs (bounds that work array, 2m x 8 B per sample,
 #: whatever the caller's block size).
 CHUNK_SAMPLES = 2**12
-
-#: The kernel's noise argument when the sensors are noise-free (not read).
-NO_DRAWS = np.zeros((0, 2))
-
 
 @dataclass(frozen=True)
 class InstrumentBlock:
@@ -152,6 +148,7 @@ class MeterInstrument:
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
+        self._w = np.empty((CHUNK_SAMPLES, self._sim.kernel_arrays()[1].shape[1]))  # the chunks' casing inputs
         if drive.startup == "steady_state":
             self._sim.set_sinusoid_steady_state(
                 self._drive.moment_amplitude, self._drive.period_phase, self._drive.step_rad
@@ -218,23 +215,22 @@ class MeterInstrument:
         theta = np.empty(n)
         moment = np.empty(n)
         freq = np.empty(n)
-        filtered = np.empty((4, n))
         phasor = np.empty((2, n))
-        drive, noise, demod = self._drive, self._noise, self._demod
+        drive, noise_state, noise_rms, demod = self._drive, self._noise.stream_state, self._noise.rms_m, self._demod
         modes, casing, q = self._sim.kernel_arrays()
         fit = drive.fit_sums
         pos = 0
         while pos < n:
-            # The casing part of the modal inputs for a chunk (a matrix product: BLAS), then its segments.
+            # The casing part of the modal inputs for a chunk (a matrix product: BLAS, into the reused work
+            # array: a new one per chunk would cost more in page faults than the product), then its segments.
             w_start, w_stop = pos, min(pos + CHUNK_SAMPLES, n)
-            # (a contiguous copy first: numpy hands a strided view's product to a slow non-BLAS loop)
-            w = np.matmul(np.ascontiguousarray(a0[:, w_start:w_stop]).T, casing)
+            w = self._w[:w_stop - w_start]
+            np.matmul(a0[:, w_start:w_stop].T, casing, out=w)
             while pos < w_stop:
                 offset, length, amplitude, phase0, step = drive.next_segment_parameters(w_stop - pos)
-                draws = noise.draws(length) if noise.rms_m else NO_DRAWS
                 meter_segment(w, w_start, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
-                              draws, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
-                              freq, theta, filtered, phasor)
+                              noise_state, noise_rms, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
+                              freq, theta, phasor)
                 if drive.starting:
                     sl = slice(pos, pos + length)
                     drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))

@@ -5,6 +5,7 @@ import pytest
 from scipy import signal
 
 from dsp_kernels import compiled, instrument
+from dsp_kernels.normal import NormalStream
 
 
 def _case(seed: int, m: int, n: int):
@@ -27,21 +28,20 @@ def _run(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, cuts, period):
     """The kernel over the samples 0..n-1 (period positions offset0 + k), split at ``cuts``."""
     n = a0.shape[1]
     q, zi, fit = q0.copy(), zi0.copy(), np.zeros(5)
-    rng = np.random.default_rng(seed)
-    s, moment, freq, theta, filtered = np.empty((2, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((4, n))
-    phasor = np.empty((2, n))
+    noise_state = NormalStream(seed).state
+    s, moment, freq, theta, phasor = np.empty((2, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((2, n))
     w = np.ascontiguousarray(a0.T @ casing)
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         # the segments never cross a period boundary
         pos = a
         while pos < b:
             length = min(b - pos, period - pos % period)
-            draws = rng.standard_normal((length, 2)) if noise_rms else np.zeros((0, 2))
             instrument.meter_segment(w, 0, pos, length, pos % period, drive["amplitude"], drive["phase0"],
-                                     drive["step"], 88.0, modes, q, draws, noise_rms, sos, zi, fit, s, moment,
-                                     freq, theta, filtered, phasor)
+                                     drive["step"], 88.0, modes, q, noise_state, noise_rms, sos, zi, fit, s, moment,
+                                     freq, theta, phasor)
             pos += length
-    return dict(s=s, moment=moment, theta=theta, filtered=filtered, phasor=phasor, q=q, zi=zi, fit=fit, freq=freq)
+    return dict(s=s, moment=moment, theta=theta, phasor=phasor, q=q, zi=zi, fit=fit, freq=freq,
+                noise_state=noise_state)
 
 
 def _reference(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, period):
@@ -65,7 +65,7 @@ def _reference(modes, casing, a0, q0, sos, zi0, drive, noise_rms, seed, period):
     c = np.vstack([modes[2] + 1j * modes[3], modes[4] + 1j * modes[5]])
     s = (c @ q_hist).real
     if noise_rms:
-        s = s + noise_rms * np.random.default_rng(seed).standard_normal((n, 2)).T
+        s = s + noise_rms * NormalStream(seed).standard_normal((n, 2)).T  # per sample s1, then s2
     sn, cs = np.sin(theta), np.cos(theta)
     ya = 0.5 * (s[0] - s[1])
     fit = np.array([np.dot(sn, ya), np.dot(cs, ya), np.dot(sn, sn), np.dot(sn, cs), np.dot(cs, cs)])
@@ -93,8 +93,7 @@ def test_meter_segment_matches_numpy_and_scipy(m, noise_rms, seed):
     for key in ("s", "moment", "q"):
         assert _rel(got[key], ref[key]) < 1e-12, key
     # The low-pass (5 Hz at 24 kHz: poles within 1e-3 of 1) magnifies its inputs' rounding: ~1e-12 seen.
-    for key in ("filtered", "zi"):
-        assert _rel(got[key], ref[key]) < 1e-10, key
+    assert _rel(got["zi"], ref["zi"]) < 1e-10
     # The phasor: |z1| |z2| and the argument Delta phi.
     phasor = got["phasor"][0] + 1j * got["phasor"][1]
     f = ref["filtered"]
@@ -103,6 +102,11 @@ def test_meter_segment_matches_numpy_and_scipy(m, noise_rms, seed):
     np.testing.assert_array_equal(got["theta"], ref["theta"])  # the same formula, element by element
     assert _rel(got["fit"], ref["fit"]) < 1e-11
     assert np.all(got["freq"] == 88.0)
+    # The stream advanced by two draws per sample with noise, not at all without.
+    stream = NormalStream(seed)
+    if noise_rms:
+        stream.standard_normal((n, 2))
+    np.testing.assert_array_equal(got["noise_state"], stream.state)
     assert compiled.first_call_s["meter_segment"] >= 0
 
 
