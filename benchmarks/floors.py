@@ -118,6 +118,28 @@ def meter_floor(setup, seconds: int = 8, repeats: int = 3, noise_channels: int =
     return _median_per_second(kernel, seconds, repeats)
 
 
+def meter_alone_extras(setup, seconds: int = 8, repeats: int = 3) -> float:
+    """What the meter alone must also do beyond :func:`meter_floor` (not part of the issue's floor) [s per s]:
+    the casing's six accelerations into the modal inputs (one BLAS ``matmul`` (n, 6) x (6, 2m) into a
+    reused array: the summed input of the floor's ``lfilter`` is given, a site replay has six axes) and
+    Delta phi at every output sample (one ``arctan2``)."""
+    fs = setup.fs_hz
+    n = int(fs)
+    casing = ModalSimulator(setup.as_built, fs, setup.flow_kg_s).kernel_arrays()[1]
+    rng = np.random.default_rng(4)
+    a0 = 0.05 * rng.standard_normal((6, n))
+    w = np.empty((n, casing.shape[1]))
+    phasor = 1e-12 * rng.standard_normal((2, n)) + np.array([[1e-10], [0.0]])  # near 0 rad, as Delta phi is
+    n_out = len(range(0, n, setup.demodulator.output_decimation))
+    delta_phi = np.empty(n_out)
+
+    def kernel(_s):
+        np.matmul(a0.T, casing, out=w)
+        np.arctan2(phasor[1, :n_out], phasor[0, :n_out], out=delta_phi)
+
+    return _median_per_second(kernel, seconds, repeats)
+
+
 def platform_floor(setup, seconds: int = 8, repeats: int = 3, forces: bool = True) -> float:
     """Random forces + summed-input platform lfilter + accelerometer noise and quantisation [s per s]
     (without the random forces if not ``forces``)."""
