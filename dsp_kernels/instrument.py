@@ -1,6 +1,7 @@
-"""Compiled kernel of the virtual meter's signal path, one pass per control-period segment.
+"""Compiled kernel of the virtual meter's signal path, one call per control-period segment.
 
-Per sample k of a segment, in one loop (no temporaries, the state in registers):
+Over the segment's samples, in four passes (each a short loop with its state in registers; one loop
+for all four kept too many values live at once, and the compiler spilled them to the stack):
 
 1. the drive reference theta_k = phase0 + step j (j the index within the control period) with its sine
    and cosine, and the drive moment M_k = G cos(theta_k);
@@ -10,10 +11,12 @@ Per sample k of a segment, in one loop (no temporaries, the state in registers):
 3. the sensors' white noise, rms times standard normal draws of the sensors' stream
    (:class:`~dsp_kernels.normal.NormalStream`, drawn as the kernel goes: s1 then s2 per sample, the draws
    :meth:`meter.as_built.SensorNoise.draws` would give);
-4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta);
-5. the demodulator's mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the
-   arithmetic of :func:`dsp_kernels.demodulation.mix_lowpass`, and the phasor whose argument is the
-   phase difference (one ``arctan2`` per output sample afterwards instead of two and a wrap).
+4. the drive's phase-detector sums (y_act = (s1 - s2)/2 against sin theta, cos theta), the demodulator's
+   mixing with 2 sin theta, 2 cos theta and its low-pass sections (Eq. 21-22), the arithmetic of
+   :func:`dsp_kernels.demodulation.mix_lowpass`, and the phasor whose argument is the phase difference
+   (one ``arctan2`` per output sample afterwards instead of two and a wrap).
+
+Each sample's arithmetic is the same, in the same order, whichever pass runs it.
 
 sin and cos of theta come from a rotation by the step, re-anchored on exact ``sin``/``cos`` every
 :data:`ANCHOR_SAMPLES` samples of the control period (at fixed period positions, so the values do not
@@ -44,17 +47,9 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
                    ki, wi, fi, noise_rms, sos, zi, fit, s, moment, frequency, theta_out, phasor):  # pragma: no cover
     m = q.size
     n_sections = sos.shape[0]
-    # The modal states (rows Re q, Im q) in a local array: the loop keeps them apart from the caller's.
-    st = np.empty((2, m))
-    for i in range(m):
-        st[0, i] = q[i].real
-        st[1, i] = q[i].imag
-    z = np.empty((2, n_sections, 4))  # filter states, channel innermost
-    for sec in range(n_sections):
-        for c in range(4):
-            z[0, sec, c] = zi[sec, c, 0]
-            z[1, sec, c] = zi[sec, c, 1]
-    x = np.empty(4)
+    # Pass 1, the drive reference: theta, M_act = amplitude cos theta, and sin/cos for pass 4.
+    sn = np.empty(length)
+    cs = np.empty(length)
     rot_c = math.cos(step)
     rot_s = math.sin(step)
     # The reference at the segment's first sample, from the anchor at or before it.
@@ -64,8 +59,6 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
     while j < offset:
         cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
         j += 1
-    acc_ys, acc_yc, acc_ss, acc_sc, acc_cc = fit[0], fit[1], fit[2], fit[3], fit[4]
-    r0, r1, r2, r3 = noise_state[0], noise_state[1], noise_state[2], noise_state[3]
     for k in range(length):
         j = offset + k
         th = phase0 + step * float(j)
@@ -73,29 +66,65 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
             cr = math.cos(th)
             sr = math.sin(th)
         t = start + k
-        tw = t - w_start
         theta_out[t] = th
-        mk = amplitude * cr
-        moment[t] = mk
+        moment[t] = amplitude * cr
         frequency[t] = frequency_hz
+        sn[k] = sr
+        cs[k] = cr
+        cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
+    # Pass 2, the tube: sensor outputs from the state before each sample (D = 0), the terms summed in mode
+    # order as they come, then q <- p q + B_g [M; a0]. Complex locals: numba's complex products are these
+    # formulas term by term (p q = (p_r a - p_i b) + i (p_r b + p_i a), Re(c q) = c_r a - c_i b).
+    qc = q.copy()
+    pc = np.empty(m, dtype=np.complex128)
+    c0 = np.empty(m, dtype=np.complex128)
+    c1 = np.empty(m, dtype=np.complex128)
+    for i in range(m):
+        pc[i] = complex(modes[P_RE, i], modes[P_IM, i])
+        c0[i] = complex(modes[C0_RE, i], modes[C0_IM, i])
+        c1[i] = complex(modes[C1_RE, i], modes[C1_IM, i])
+    bm_re = modes[BM_RE].copy()
+    bm_im = modes[BM_IM].copy()
+    for k in range(length):
+        t = start + k
+        tw = t - w_start
+        mk = moment[t]
         y0 = 0.0
         y1 = 0.0
         for i in range(m):
-            a = st[0, i]
-            b = st[1, i]
-            # Sensor terms from the state before the sample (D = 0), summed in mode order as they come,
-            # then q <- p q + B_g [M; a0].
-            y0 += modes[C0_RE, i] * a - modes[C0_IM, i] * b
-            y1 += modes[C1_RE, i] * a - modes[C1_IM, i] * b
-            st[0, i] = (modes[P_RE, i] * a - modes[P_IM, i] * b) + (w[tw, i] + modes[BM_RE, i] * mk)
-            st[1, i] = (modes[P_RE, i] * b + modes[P_IM, i] * a) + (w[tw, m + i] + modes[BM_IM, i] * mk)
-        if noise_rms != 0.0:
-            d0, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
-            d1, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
-            y0 = y0 + noise_rms * d0
-            y1 = y1 + noise_rms * d1
+            qi = qc[i]
+            y0 += (c0[i] * qi).real
+            y1 += (c1[i] * qi).real
+            pq = pc[i] * qi
+            qc[i] = complex(pq.real + (w[tw, i] + bm_re[i] * mk), pq.imag + (w[tw, m + i] + bm_im[i] * mk))
         s[0, t] = y0
         s[1, t] = y1
+    for i in range(m):
+        q[i] = qc[i]
+    # Pass 3, the sensors' noise.
+    if noise_rms != 0.0:
+        r0, r1, r2, r3 = noise_state[0], noise_state[1], noise_state[2], noise_state[3]
+        for k in range(length):
+            t = start + k
+            d0, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
+            d1, r0, r1, r2, r3 = normal_from(r0, r1, r2, r3, ki, wi, fi)
+            s[0, t] = s[0, t] + noise_rms * d0
+            s[1, t] = s[1, t] + noise_rms * d1
+        noise_state[0], noise_state[1], noise_state[2], noise_state[3] = r0, r1, r2, r3
+    # Pass 4, the phase detector's sums, the demodulator's mixing and low-pass, the phasor.
+    z = np.empty((2, n_sections, 4))  # filter states, channel innermost
+    for sec in range(n_sections):
+        for c in range(4):
+            z[0, sec, c] = zi[sec, c, 0]
+            z[1, sec, c] = zi[sec, c, 1]
+    x = np.empty(4)
+    acc_ys, acc_yc, acc_ss, acc_sc, acc_cc = fit[0], fit[1], fit[2], fit[3], fit[4]
+    for k in range(length):
+        t = start + k
+        y0 = s[0, t]
+        y1 = s[1, t]
+        sr = sn[k]
+        cr = cs[k]
         ya = 0.5 * (y0 - y1)
         acc_ys += sr * ya
         acc_yc += cr * ya
@@ -120,11 +149,7 @@ def _meter_segment(w, w_start, start, length, offset, amplitude, phase0, step, f
         # -z1 conj(z2), z_i = LPF(2 s_i sin) + i LPF(2 s_i cos): its argument is Delta phi (Eq. 23-24, 14).
         phasor[0, t] = -(x[0] * x[2] + x[1] * x[3])
         phasor[1, t] = x[0] * x[3] - x[1] * x[2]
-        cr, sr = cr * rot_c - sr * rot_s, sr * rot_c + cr * rot_s
     fit[0], fit[1], fit[2], fit[3], fit[4] = acc_ys, acc_yc, acc_ss, acc_sc, acc_cc
-    noise_state[0], noise_state[1], noise_state[2], noise_state[3] = r0, r1, r2, r3
-    for i in range(m):
-        q[i] = complex(st[0, i], st[1, i])
     for sec in range(n_sections):
         for c in range(4):
             zi[sec, c, 0] = z[0, sec, c]

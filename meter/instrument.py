@@ -32,10 +32,6 @@ from meter.lowpass import LowPassParams
 from meter.modal import ModalModel
 from meter.simulation import ModalSimulator
 
-#: Samples per chunk of the casing's modal inputs (bounds that work array, 2m x 8 B per sample,
-#: whatever the caller's block size).
-CHUNK_SAMPLES = 2**12
-
 @dataclass(frozen=True)
 class InstrumentBlock:
     """The instrument's output for one input block of n samples.
@@ -148,7 +144,8 @@ class MeterInstrument:
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
-        self._w = np.empty((CHUNK_SAMPLES, self._sim.kernel_arrays()[1].shape[1]))  # the chunks' casing inputs
+        # the casing inputs of one segment (at most a control period)
+        self._w = np.empty((drive.control_period_samples, self._sim.kernel_arrays()[1].shape[1]))
         if drive.startup == "steady_state":
             self._sim.set_sinusoid_steady_state(
                 self._drive.moment_amplitude, self._drive.period_phase, self._drive.step_rad
@@ -221,22 +218,20 @@ class MeterInstrument:
         fit = drive.fit_sums
         pos = 0
         while pos < n:
-            # The casing part of the modal inputs for a chunk (a matrix product: BLAS, into the reused work
-            # array: a new one per chunk would cost more in page faults than the product), then its segments.
-            w_start, w_stop = pos, min(pos + CHUNK_SAMPLES, n)
-            w = self._w[:w_stop - w_start]
-            np.matmul(a0[:, w_start:w_stop].T, casing, out=w)
-            while pos < w_stop:
-                offset, length, amplitude, phase0, step = drive.next_segment_parameters(w_stop - pos)
-                meter_segment(w, w_start, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
-                              noise_state, noise_rms, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
-                              freq, theta, phasor)
-                if drive.starting:
-                    sl = slice(pos, pos + length)
-                    drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
-                else:
-                    drive.advance(length)
-                pos += length
+            # One segment (at most one control period): the casing part of its modal inputs (a matrix product:
+            # BLAS, into the reused work array, which stays in cache and costs no page faults), then the kernel.
+            offset, length, amplitude, phase0, step = drive.next_segment_parameters(n - pos)
+            w = self._w[:length]
+            np.matmul(a0[:, pos:pos + length].T, casing, out=w)
+            meter_segment(w, pos, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
+                          noise_state, noise_rms, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
+                          freq, theta, phasor)
+            if drive.starting:
+                sl = slice(pos, pos + length)
+                drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
+            else:
+                drive.advance(length)
+            pos += length
         self._sample += n
         index, delta_phi, flow = demod.process_phasor(phasor, n)
         return InstrumentBlock(
