@@ -116,6 +116,7 @@ class ModalZOH:
         self._vinv_real = vinv[real_idx].real
         self._vinv_pair = vinv[pair_idx]
         self._nr, self._npair = nr, npair
+        self._work_arrays: dict[str, np.ndarray] = {}
         self.reset()
         # Load the compiled kernel now (compile it after an install), not on the first block.
         empty = np.zeros((self._in.shape[0], 0))
@@ -163,16 +164,25 @@ class ModalZOH:
         :meth:`projection`): y (len(rows), k) for v (q, k), the state carrying over as in :meth:`process`.
         Equal to ``process(input_map @ v)[rows]`` to rounding (the products are associated differently)."""
         k = v.shape[1]
-        w = proj.g @ v
-        n_w = w.shape[0]
-        # with a feedthrough the states go into the top rows of [z; v], for one product with [c, d]
-        zv = np.empty((n_w + v.shape[0], k) if proj.has_d else (n_w, k))
+        n_w = proj.g.shape[0]
+        # Work arrays reused from block to block (fresh ones of a few MB cost more in page faults than the
+        # products); with a feedthrough the states go into the top rows of [z; v], for one product with [c, d].
+        w = self._work("w", n_w, k)
+        np.matmul(proj.g, v, out=w)
+        zv = self._work("zv", n_w + v.shape[0] if proj.has_d else n_w, k)
         real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
                             self._zi_a, self._zi_b, w, zv[:n_w])
         if not proj.has_d:
             return proj.c @ zv
         zv[n_w:] = v
         return proj.cd @ zv
+
+    def _work(self, name: str, rows: int, k: int) -> np.ndarray:
+        """A (rows, k) work array of :meth:`process_projected`, reused while the shape stays (a block size)."""
+        buf = self._work_arrays.get(name)
+        if buf is None or buf.shape != (rows, k):
+            buf = self._work_arrays[name] = np.empty((rows, k))
+        return buf
 
     def process(self, u: np.ndarray) -> np.ndarray:
         """Outputs y (p, k) for the inputs u (m, k); the state carries over to the next call."""
