@@ -178,11 +178,12 @@ class ModalZOH:
         return proj.cd @ zv
 
     def _work(self, name: str, rows: int, k: int) -> np.ndarray:
-        """A (rows, k) work array of :meth:`process_projected`, reused while the shape stays (a block size)."""
+        """A C-contiguous (rows, k) work array of :meth:`process_projected`: the front of a buffer kept from
+        block to block, grown to the largest block seen (blocks cut at the controller's unlocks vary)."""
         buf = self._work_arrays.get(name)
-        if buf is None or buf.shape != (rows, k):
-            buf = self._work_arrays[name] = np.empty((rows, k))
-        return buf
+        if buf is None or buf.size < rows * k:
+            buf = self._work_arrays[name] = np.empty(rows * k)
+        return buf[:rows * k].reshape(rows, k)
 
     def process(self, u: np.ndarray) -> np.ndarray:
         """Outputs y (p, k) for the inputs u (m, k); the state carries over to the next call."""
