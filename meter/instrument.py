@@ -1,7 +1,7 @@
 """The virtual Coriolis meter: tube, sensors, drive loop and phase demodulator as one block processor.
 
 Input: the casing accelerations a0 (Eq. 3) sample by sample. The block is split at the control-period
-boundaries of the absolute sample index; per segment, one pass of the compiled kernel
+boundaries of the absolute sample index; per segment, one call of the compiled kernel
 :func:`dsp_kernels.instrument.meter_segment` runs, sample by sample:
 
 1. the drive moment s G cos(theta) with G and the frequency fixed at the period start (open loop within
