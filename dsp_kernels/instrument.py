@@ -31,7 +31,8 @@ import math
 import numba
 import numpy as np
 
-from dsp_kernels.compiled import call
+from dsp_kernels.compiled import call, call_value
+from dsp_kernels.drive_loop import GAIN, OMEGA, PHASE0, _period_end
 from dsp_kernels.normal import FI, KI, WI, normal_from
 
 #: The reference's sine and cosine are computed exactly at period positions that are multiples of this,
@@ -209,6 +210,73 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
     """
     call(_meter_segment, "meter_segment", w, w_start, start, length, offset, amplitude, phase0, step, frequency_hz,
          modes, q, noise_state, KI, WI, FI, noise_rms, sos, zi, fit, s, moment, frequency, theta, phasor)
+
+
+@numba.njit(cache=True, nogil=True)
+def _meter_block(w, start, stop, sample, period, polarity, fs_hz, loop, gains, fit, modes, q, noise_state, ki, wi, fi,
+                 noise_rms, sos, zi, s, moment, frequency, theta_out, phasor, last):  # pragma: no cover
+    pos = start
+    while pos < stop:
+        # the drive's next segment, as :meth:`meter.drive.Drive.next_segment_parameters` forms it
+        offset = sample % period
+        length = min(stop - pos, period - offset)
+        _meter_segment(w, 0, pos, length, offset, polarity * loop[GAIN], loop[PHASE0], loop[OMEGA] / fs_hz,
+                       loop[OMEGA] / (2 * np.pi), modes, q, noise_state, ki, wi, fi, noise_rms, sos, zi, fit, s,
+                       moment, frequency, theta_out, phasor)
+        pos += length
+        sample += length
+        if sample % period == 0:
+            amplitude, error, locked = _period_end(fit, loop, gains, True)
+            last[0] += 1.0
+            last[1] = float(sample)
+            last[2] = amplitude
+            last[3] = error
+            last[4] = 1.0 if locked else 0.0
+    return sample
+
+
+def meter_block(w: np.ndarray, start: int, stop: int, sample: int, period: int, polarity: int, fs_hz: float,
+                loop: np.ndarray, gains: np.ndarray, fit: np.ndarray, modes: np.ndarray, q: np.ndarray,
+                noise_state: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray, s: np.ndarray,
+                moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray, phasor: np.ndarray,
+                last: np.ndarray) -> int:
+    """Block samples ``start .. stop - 1`` with the drive's loops running, in place: :func:`meter_segment` per
+    control period segment and, at each period end, :func:`dsp_kernels.drive_loop.period_end` (the step
+    :class:`meter.drive.Drive` takes itself), so that a block costs one call after the drive's start-up.
+
+    Parameters
+    ----------
+    w : (n, 2m) float64, C-contiguous
+        The casing part of the modal inputs of the whole block (row t: block sample t).
+    start, stop : int
+        The block samples to run.
+    sample : int
+        The drive's absolute sample index of block sample ``start`` (its period position is ``sample %
+        period``).
+    period : int
+        Samples per control period.
+    polarity : int
+        The drive's polarity s (+1 or -1): M_act = s G cos(theta).
+    fs_hz : float
+        Sample rate [Hz].
+    loop, gains : float64 arrays
+        The drive's loop state (in/out) and constants (:mod:`dsp_kernels.drive_loop`).
+    fit : (5,) float64
+        The phase detector's sums of the current period (in/out).
+    modes, q, noise_state, noise_rms, sos, zi, s, moment, frequency, theta, phasor :
+        As :func:`meter_segment`.
+    last : (5,) float64
+        Periods ended here (added to) and the last one's end sample, |y_act| [m], phase error [rad] and
+        lock (1/0), for the drive's status.
+
+    Returns
+    -------
+    int
+        The drive's sample index after ``stop``.
+    """
+    return int(call_value(_meter_block, "meter_block", w, start, stop, sample, period, polarity, fs_hz, loop, gains,
+                          fit, modes, q, noise_state, KI, WI, FI, noise_rms, sos, zi, s, moment, frequency, theta,
+                          phasor, last))
 
 
 @numba.njit(cache=True, nogil=True)

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, signal
 
+from dsp_kernels import drive_loop as dl
+from dsp_kernels.drive_loop import G_INT, GAIN, OMEGA, OMEGA_INT, PHASE0
 from meter.modal import ModalModel
 from paramdoc import documented, param
 
@@ -408,7 +410,16 @@ class Drive:
         self._arange = np.arange(self._period, dtype=float)
         self.startup_samples = startup_samples(params, self.fs_hz)
         self.measured_plant: DrivePlant | None = None
-        self._phase0 = 0.0  # reference phase at the start of the current period [rad]
+        # The loops' state (reference phase at the period start [rad], frequency of the period and PLL
+        # integrator [rad/s], amplitude integrator and moment G [N m]) and constants, as the compiled
+        # period step (:mod:`dsp_kernels.drive_loop`) takes them.
+        self._loop = np.zeros(dl.LOOP_SIZE)
+        self._gains = np.zeros(dl.GAINS_SIZE)
+        self._gains[dl.T_PERIOD] = self._t_period
+        self._gains[dl.AMPLITUDE_M] = params.amplitude_m
+        self._gains[dl.PLL_MIN_AMPLITUDE_M] = PLL_MIN_AMPLITUDE_FRACTION * params.amplitude_m
+        self._gains[dl.LOCK_PHASE_RAD] = params.lock_phase_tolerance_rad
+        self._gains[dl.LOCK_AMPLITUDE] = params.lock_amplitude_tolerance
         self._sample = 0
         self._acc = np.zeros(5)  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
         self.plant = plant
@@ -421,10 +432,10 @@ class Drive:
             self._record_y = np.zeros(self.startup_samples)
             self._sweep_moment = params.sweep_moment_factor * params.amplitude_m / plant.gain_m_per_n_m
             self._design_loops(plant, float(self._sweep_f[0]))  # replaced by the measured plant's
-            self._gain = self._sweep_moment
+            self._loop[GAIN] = self._sweep_moment
         else:
             self._design_loops(plant, f0)
-        self._status = DriveStatus(0, self.frequency_hz, float("nan"), float("nan"), self._gain, False)
+        self._status = DriveStatus(0, self.frequency_hz, float("nan"), float("nan"), self.moment_n_m, False)
 
     def _check_bandwidths(self, plant: DrivePlant) -> None:
         for name in ("pll_bandwidth_hz", "amplitude_bandwidth_hz"):
@@ -438,16 +449,17 @@ class Drive:
         sigma = plant.decay_rate_s
         w_pll = 2 * np.pi * p.pll_bandwidth_hz
         w_amp = 2 * np.pi * p.amplitude_bandwidth_hz
-        self._kp_pll = 2 * w_pll - sigma
-        self._ki_pll = w_pll**2
-        self._kp_amp = (2 * w_amp / sigma - 1) / plant.gain_m_per_n_m
-        self._ki_amp = w_amp**2 / (sigma * plant.gain_m_per_n_m)
+        g = self._gains
+        g[dl.KP_PLL] = 2 * w_pll - sigma
+        g[dl.KI_PLL] = w_pll**2
+        g[dl.KP_AMP] = (2 * w_amp / sigma - 1) / plant.gain_m_per_n_m
+        g[dl.KI_AMP] = w_amp**2 / (sigma * plant.gain_m_per_n_m)
         self.steady_state_moment_n_m = p.amplitude_m / plant.gain_m_per_n_m
-        self._g_max = p.max_moment_factor * self.steady_state_moment_n_m
-        self._omega_int = 2 * np.pi * f0_hz  # PLL integrator [rad/s]
-        self._omega = self._omega_int  # frequency used in the current period [rad/s]
-        self._g_int = self.steady_state_moment_n_m
-        self._gain = self.steady_state_moment_n_m
+        g[dl.G_MAX] = p.max_moment_factor * self.steady_state_moment_n_m
+        self._loop[OMEGA_INT] = 2 * np.pi * f0_hz  # PLL integrator [rad/s]
+        self._loop[OMEGA] = self._loop[OMEGA_INT]  # frequency used in the current period [rad/s]
+        self._loop[G_INT] = self.steady_state_moment_n_m
+        self._loop[GAIN] = self.steady_state_moment_n_m
 
     @property
     def starting(self) -> bool:
@@ -468,22 +480,27 @@ class Drive:
     @property
     def frequency_hz(self) -> float:
         """Drive frequency of the current control period [Hz]."""
-        return self._omega / (2 * np.pi)
+        return float(self._loop[OMEGA] / (2 * np.pi))
 
     @property
     def moment_amplitude(self) -> float:
         """Signed moment amplitude s G of the current period [N m]."""
-        return self.plant.polarity * self._gain
+        return float(self.plant.polarity * self._loop[GAIN])
+
+    @property
+    def moment_n_m(self) -> float:
+        """Moment amplitude G of the current period [N m] (without the polarity)."""
+        return float(self._loop[GAIN])
 
     @property
     def step_rad(self) -> float:
         """Reference phase advance per sample in the current period [rad]."""
-        return self._omega / self.fs_hz
+        return float(self._loop[OMEGA] / self.fs_hz)
 
     @property
     def period_phase(self) -> float:
         """Reference phase at the start of the current control period [rad]."""
-        return self._phase0
+        return float(self._loop[PHASE0])
 
     @property
     def status(self) -> DriveStatus:
@@ -508,13 +525,32 @@ class Drive:
         length = min(int(max_length), self._period - offset)
         if length <= 0:
             raise ValueError(f"max_length must be positive, got {max_length}")
-        return offset, length, self.plant.polarity * self._gain, self._phase0, self._omega / self.fs_hz
+        loop = self._loop
+        return offset, length, self.plant.polarity * loop[GAIN], loop[PHASE0], loop[OMEGA] / self.fs_hz
 
     @property
     def fit_sums(self) -> np.ndarray:
         """The phase detector's running sums over the current period, (5,) [y sin, y cos, sin^2, sin cos,
         cos^2] of y_act [m] and the reference: callers of :meth:`next_segment_parameters` add to it in place."""
         return self._acc
+
+    def kernel_loop(self) -> tuple[np.ndarray, np.ndarray]:
+        """The loops' state and constants (:mod:`dsp_kernels.drive_loop`) for a compiled caller that runs whole
+        control periods itself once the start-up is over (the instrument's
+        :func:`dsp_kernels.instrument.meter_block`, which takes :meth:`period_end`'s step at each period end):
+        it advances them and :attr:`fit_sums` in place, then reports with :meth:`advanced`."""
+        return self._loop, self._gains
+
+    def advanced(self, sample: int, last: np.ndarray) -> None:
+        """After a compiled caller ran the drive up to the absolute ``sample`` (never during the start-up):
+        the next sample, and the status of the last period it ended, ``last`` = [periods ended, end sample,
+        |y_act| [m], phase error [rad], locked (1/0)] (as :func:`dsp_kernels.instrument.meter_block` fills it)."""
+        if self.starting:
+            raise RuntimeError("the drive's start-up runs period by period (advance), not in a compiled caller")
+        self._sample = int(sample)
+        if last[0]:
+            self._status = DriveStatus(int(last[1]), self.frequency_hz, float(last[2]), float(last[3]),
+                                       self.moment_n_m, bool(last[4]))
 
     def observe(self, segment: DriveSegment, y_act) -> None:
         """Feed the measured y_act [m] over ``segment``'s samples; updates the loops at a period end."""
@@ -545,42 +581,21 @@ class Drive:
             self._end_period()
 
     def _end_period(self) -> None:
-        p = self.params
-        ys, yc, ss, sc, cc = self._acc.tolist()
-        self._acc[:] = 0.0
-        det = ss * cc - sc * sc
-        b = (cc * ys - sc * yc) / det  # least-squares fit y ~ b sin(theta) + a cos(theta)
-        a = (ss * yc - sc * ys) / det
-        amplitude = math.hypot(a, b)
-        error = math.atan2(a, b)
-        # Advance the reference phase with the frequency used in the period just ended.
-        self._phase0 = math.fmod(self._phase0 + self._omega * self._t_period, 2 * math.pi)
-        if self.startup_samples and self._sample <= self.startup_samples:
+        starting = bool(self.startup_samples) and self._sample <= self.startup_samples
+        amplitude, error, locked = dl.period_end(self._acc, self._loop, self._gains, not starting)
+        if starting:
             self._startup_step(amplitude, error)
             return
-        if amplitude >= PLL_MIN_AMPLITUDE_FRACTION * p.amplitude_m:
-            self._omega_int += self._ki_pll * self._t_period * error
-            self._omega = self._omega_int + self._kp_pll * error
-        amp_error = p.amplitude_m - amplitude
-        demand = self._g_int + self._kp_amp * amp_error
-        # Anti-windup: the integrator holds while the actuator limit stops the moment following it.
-        if not ((demand >= self._g_max and amp_error > 0) or (demand <= 0.0 and amp_error < 0)):
-            self._g_int = min(max(self._g_int + self._ki_amp * self._t_period * amp_error, 0.0), self._g_max)
-        self._gain = min(max(self._g_int + self._kp_amp * amp_error, 0.0), self._g_max)
-        locked = (
-            abs(error) < p.lock_phase_tolerance_rad
-            and abs(amplitude / p.amplitude_m - 1) < p.lock_amplitude_tolerance
-        )
-        self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self._gain, locked)
+        self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self.moment_n_m, locked)
 
     def _startup_step(self, amplitude: float, error: float) -> None:
         """Next period of the sweep / ring-down; at its end, measure the plant and start the loops."""
         k = self._sample // self._period  # periods done
         if k < self._sweep_f.size:
-            self._omega = 2 * np.pi * float(self._sweep_f[k])
-            self._gain = self._sweep_moment
+            self._loop[OMEGA] = 2 * np.pi * float(self._sweep_f[k])
+            self._loop[GAIN] = self._sweep_moment
         elif self._sample < self.startup_samples:
-            self._gain = 0.0  # ring-down
+            self._loop[GAIN] = 0.0  # ring-down
         else:
             measured = resonance_from_record(self._record_m, self._record_y, self.fs_hz, self.sweep_range_hz,
                                              self.design_plant)
@@ -588,4 +603,4 @@ class Drive:
             self.measured_plant = self.plant = measured
             self._design_loops(measured, measured.frequency_hz)
             self._record_m = self._record_y = np.empty(0)
-        self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self._gain, False)
+        self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self.moment_n_m, False)

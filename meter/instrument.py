@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.instrument import meter_segment
+from dsp_kernels.instrument import meter_block, meter_segment
 from meter.as_built import SensorNoise, SensorNoiseParams
 from meter.demodulator import DemodulatorParams, PhaseDemodulator
 from meter.drive import Drive, DriveParams, actuation_resonance
@@ -144,8 +144,8 @@ class MeterInstrument:
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
-        # the casing inputs of one segment (at most a control period)
-        self._w = np.empty((drive.control_period_samples, self._sim.kernel_arrays()[1].shape[1]))
+        self._w = np.empty(0)  # the block's casing inputs (grown to the largest block)
+        self._load_kernels()
         if drive.startup == "steady_state":
             self._sim.set_sinusoid_steady_state(
                 self._drive.moment_amplitude, self._drive.period_phase, self._drive.step_rad
@@ -192,6 +192,25 @@ class MeterInstrument:
             settled=self._sample >= self.valid_from_sample,
         )
 
+    def _load_kernels(self) -> None:
+        """Load (after an install: compile) both compiled kernels now, not in the first blocks that need them
+        (the block kernel first runs when the start-up ends): calls over no samples, which change nothing."""
+        modes, casing, q = self._sim.kernel_arrays()
+        w, e, e2 = self._casing_inputs(0, casing.shape[1]), np.empty(0), np.empty((2, 0))
+        state, rms, demod = self._noise.stream_state, self._noise.rms_m, self._demod
+        fit = self._drive.fit_sums
+        meter_segment(w, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, modes, q, state, rms, demod.lowpass_sos, demod.lowpass_state,
+                      fit, e2, e, e, e, e2)
+        loop, gains = self._drive.kernel_loop()
+        meter_block(w, 0, 0, 0, self._drive.params.control_period_samples, 1, self.fs_hz, loop, gains, fit, modes, q,
+                    state, rms, demod.lowpass_sos, demod.lowpass_state, e2, e, e, e, e2, np.zeros(5))
+
+    def _casing_inputs(self, n: int, columns: int) -> np.ndarray:
+        """A C-contiguous (n, columns) work array: the front of a buffer grown to the largest block seen."""
+        if self._w.size < n * columns:
+            self._w = np.empty(n * columns)
+        return self._w[:n * columns].reshape(n, columns)
+
     def process(self, a0) -> InstrumentBlock:
         """Run the instrument over one block of casing accelerations.
 
@@ -216,22 +235,28 @@ class MeterInstrument:
         drive, noise_state, noise_rms, demod = self._drive, self._noise.stream_state, self._noise.rms_m, self._demod
         modes, casing, q = self._sim.kernel_arrays()
         fit = drive.fit_sums
+        # The casing part of the block's modal inputs (one matrix product: BLAS), into the reused work array
+        # (fresh arrays of a few MB cost more in page faults than the product).
+        w = self._casing_inputs(n, casing.shape[1])
+        np.matmul(a0.T, casing, out=w)
         pos = 0
-        while pos < n:
-            # One segment (at most one control period): the casing part of its modal inputs (a matrix product:
-            # BLAS, into the reused work array, which stays in cache and costs no page faults), then the kernel.
+        while pos < n and drive.starting:
+            # The start-up, period by period: the drive records the moment and y_act, then fits the resonance.
             offset, length, amplitude, phase0, step = drive.next_segment_parameters(n - pos)
-            w = self._w[:length]
-            np.matmul(a0[:, pos:pos + length].T, casing, out=w)
-            meter_segment(w, pos, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
+            meter_segment(w, 0, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
                           noise_state, noise_rms, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
                           freq, theta, phasor)
-            if drive.starting:
-                sl = slice(pos, pos + length)
-                drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
-            else:
-                drive.advance(length)
+            sl = slice(pos, pos + length)
+            drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
             pos += length
+        if pos < n:
+            # Then the rest of the block in one compiled call, the loops' period step included.
+            loop, gains = drive.kernel_loop()
+            last = np.zeros(5)
+            sample = meter_block(w, pos, n, drive.sample_index, drive.params.control_period_samples,
+                                 drive.plant.polarity, self.fs_hz, loop, gains, fit, modes, q, noise_state, noise_rms,
+                                 demod.lowpass_sos, demod.lowpass_state, s, moment, freq, theta, phasor, last)
+            drive.advanced(sample, last)
         self._sample += n
         index, delta_phi, flow = demod.process_phasor(phasor, n)
         return InstrumentBlock(

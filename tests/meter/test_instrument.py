@@ -11,6 +11,7 @@ from bench.config import ConfigError, build
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
 from meter.demodulator import DemodulatorParams
 from meter.drive import DriveParams, actuation_resonance
+from dsp_kernels.instrument import meter_segment
 from meter.instrument import MeterInstrument
 from meter.lowpass import LowPassParams
 from meter.paper_data import TABLE1_EXPERIMENT_HZ
@@ -170,6 +171,43 @@ def test_block_size_invariance(as_built, parts, flow):
     assert [b.start_sample for b in out] == cuts[:-1]
 
 
+def _period_by_period(inst: MeterInstrument, a0: np.ndarray) -> dict:
+    """The instrument's samples through its kernel one control period at a time, with the drive's own
+    Python step (:meth:`Drive.advance`) between the periods: the path the start-up takes."""
+    n = a0.shape[1]
+    s, moment, freq, theta, phasor = np.empty((2, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((2, n))
+    modes, casing, q = inst._sim.kernel_arrays()
+    w = np.ascontiguousarray(a0.T @ casing)
+    drive, noise, demod = inst.drive, inst._noise, inst._demod
+    pos = 0
+    while pos < n:
+        offset, length, amplitude, phase0, step = drive.next_segment_parameters(n - pos)
+        meter_segment(w, 0, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
+                      noise.stream_state, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, drive.fit_sums, s,
+                      moment, freq, theta, phasor)
+        drive.advance(length)
+        pos += length
+    return dict(s1=s[0], s2=s[1], drive_moment=moment, drive_frequency_hz=freq, reference_phase=theta,
+                delta_phi=np.arctan2(phasor[1], phasor[0]))
+
+
+def test_the_block_kernel_steps_the_drive_as_the_drive_itself(as_built, parts, flow):
+    """After the start-up a block is one compiled call with the loops' period step inside
+    (:func:`dsp_kernels.instrument.meter_block`); period by period with the drive's own step, the same
+    samples give the same numbers to the bit, and the same drive status."""
+    rng = np.random.default_rng(12)
+    a0 = 0.01 * rng.standard_normal((6, 29000))  # 24 periods and part of the next
+    ref_inst, inst = make(as_built, parts, flow), make(as_built, parts, flow)
+    ref = _period_by_period(ref_inst, a0)
+    got = inst.process(a0)
+    for key, value in ref.items():
+        np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
+    assert inst.drive.status == ref_inst.drive.status
+    assert inst.drive.sample_index == ref_inst.drive.sample_index == 29000
+    assert inst.drive.status.sample_index == 24 * 1200
+    np.testing.assert_array_equal(inst.drive.fit_sums, ref_inst.drive.fit_sums)
+
+
 def test_flow_step_between_blocks(as_built, parts, flow):
     inst = make(as_built, parts, 0.0, noise=False)
     inst.process(np.zeros((6, 12000)))
@@ -232,8 +270,9 @@ def test_sweep_startup_finds_the_built_resonance_from_the_signals(nominal, cfg, 
 def test_sweep_startup_is_block_size_invariant(nominal, as_built, parts):
     rng = np.random.default_rng(9)
     a0 = 0.01 * rng.standard_normal((6, 24000 * 10))
+    # (7777: the start-up ends inside a block, and the rest of it runs in the block kernel)
     outs = [run(make(as_built, parts, 0.0, design=nominal, startup="sweep"), a0, block)["delta_phi"]
-            for block in (24000, 1000, 240)]
+            for block in (24000, 1000, 240, 7777)]
     for out in outs[1:]:
         assert np.max(np.abs(out - outs[0])) < 1e-9 * np.max(np.abs(outs[0]))
 
