@@ -2,13 +2,14 @@
 
 :class:`meter.instrument.MeterInstrument` (tube, sensors and their noise, drive loop, demodulator) on
 ``--seconds`` of random casing accelerations at the campaign's sample rate, in blocks of the campaign's
-block size; prints its time per simulated second, its real-time factor, and its floor measured in the
-same process just before and after (``benchmarks/floors.py``: the summed-input lfilter, mixing and low-pass, plus the sensors'
-2 noise channels) with the ratio (goal <= 1.3x); beside it, for the reader, the floor with what the meter alone must also do
-(``meter_alone_extras``: the six-axis casing projection and an arctan2 per output), and the first call of the compiled kernels in this process
-(cache load, or compiling after an install).
+block size; prints its time per simulated second and its real-time factor, and its floor, measured in the
+same process before every ``--stretch`` seconds of the run and weighted by them (``benchmarks/floors.py``:
+the summed-input lfilter, mixing and low-pass, plus the sensors' 2 noise channels), with the ratio (goal
+<= 1.3x). Beside it, for the reader, the floor with what the meter alone must also do
+(``meter_alone_extras``: the six-axis casing projection and an arctan2 per output), and the first call of
+the compiled kernels in this process (cache load, or compiling after an install).
 
-Run: ``python benchmarks/meter_replay.py [--seconds 60]``.
+Run: ``python benchmarks/meter_replay.py [--seconds 60] [--stretch 5]``.
 """
 
 from __future__ import annotations
@@ -33,21 +34,34 @@ from floors import draw_cost_ns, meter_alone_extras, meter_floor  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated duration [s]")
+    ap.add_argument("--stretch", type=float, default=5.0,
+                    help="simulated seconds between two measurements of the floors [s]")
     args = ap.parse_args()
     setup = lab_setup(load_config())
     fs, block = setup.fs_hz, setup.block_size
     n = int(args.seconds * fs)
+    stretch = max(1, round(args.stretch * fs / block)) * block
     a0 = 0.05 * np.random.default_rng(0).standard_normal((6, n))
     inst = MeterInstrument(setup.as_built, setup.drive, setup.lowpass, setup.demodulator, setup.sensors, fs,
                            setup.sensitivity_rad_s_per_kg, setup.flow_kg_s)
     inst.process(a0[:, :block])  # the kernels' first call (cache load or compile) is not timed
-    floors = [(meter_floor(setup), meter_floor(setup, noise_channels=2), meter_alone_extras(setup))]
-    t0 = time.perf_counter()
-    for k in range(block, n, block):
-        inst.process(a0[:, k:k + block])
-    per_s = (time.perf_counter() - t0) / ((n - block) / fs)
-    floors.append((meter_floor(setup), meter_floor(setup, noise_channels=2), meter_alone_extras(setup)))
-    floor, noisy, extras = np.mean(floors, axis=0)  # before and after: the same drifting load as the run
+    # The floors are measured again before each stretch of the run and weighted by its duration: the run
+    # and its floors then see the same (drifting) machine load, as campaign.py does per run.
+    run_s, weighted = 0.0, np.zeros(3)
+    k = block
+    while k < n:
+        floors = np.array([meter_floor(setup, seconds=1, repeats=1),
+                           meter_floor(setup, seconds=1, repeats=1, noise_channels=2),
+                           meter_alone_extras(setup, seconds=1, repeats=1)])
+        stop = min(n, k + stretch)
+        t0 = time.perf_counter()
+        for j in range(k, stop, block):
+            inst.process(a0[:, j:j + block])
+        run_s += time.perf_counter() - t0
+        weighted += floors * (stop - k)
+        k = stop
+    per_s = run_s / ((n - block) / fs)
+    floor, noisy, extras = weighted / (n - block)
     print(f"meter alone (casing accelerations in, Delta-phi out), {args.seconds:g} s in blocks of {block}: "
           f"{1e3 * per_s:.2f} ms per simulated second, {1 / per_s:.0f}x real time")
     print(f"  floor {1e3 * floor:.2f} ms (lfilter + mixing + low-pass): {per_s / floor:.2f}x; "
