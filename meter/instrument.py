@@ -144,7 +144,7 @@ class MeterInstrument:
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
-        self._w = np.empty(0)  # the block's casing inputs (grown to the largest block)
+        self._work_arrays: dict[str, np.ndarray] = {}  # the block's casing inputs and phasor
         self._load_kernels()
         if drive.startup == "steady_state":
             self._sim.set_sinusoid_steady_state(
@@ -196,7 +196,7 @@ class MeterInstrument:
         """Load (after an install: compile) both compiled kernels now, not in the first blocks that need them
         (the block kernel first runs when the start-up ends): calls over no samples, which change nothing."""
         modes, casing, q = self._sim.kernel_arrays()
-        w, e, e2 = self._casing_inputs(0, casing.shape[1]), np.empty(0), np.empty((2, 0))
+        w, e, e2 = self._work("casing", 0, casing.shape[1]), np.empty(0), np.empty((2, 0))
         state, rms, demod = self._noise.stream_state, self._noise.rms_m, self._demod
         fit = self._drive.fit_sums
         meter_segment(w, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, modes, q, state, rms, demod.lowpass_sos, demod.lowpass_state,
@@ -205,11 +205,13 @@ class MeterInstrument:
         meter_block(w, 0, 0, 0, self._drive.params.control_period_samples, 1, self.fs_hz, loop, gains, fit, modes, q,
                     state, rms, demod.lowpass_sos, demod.lowpass_state, e2, e, e, e, e2, np.zeros(5))
 
-    def _casing_inputs(self, n: int, columns: int) -> np.ndarray:
-        """A C-contiguous (n, columns) work array: the front of a buffer grown to the largest block seen."""
-        if self._w.size < n * columns:
-            self._w = np.empty(n * columns)
-        return self._w[:n * columns].reshape(n, columns)
+    def _work(self, name: str, rows: int, columns: int) -> np.ndarray:
+        """A C-contiguous (rows, columns) work array: the front of a buffer kept from block to block and grown
+        to the largest block seen (fresh arrays of a few MB cost more in page faults than their products)."""
+        buf = self._work_arrays.get(name)
+        if buf is None or buf.size < rows * columns:
+            buf = self._work_arrays[name] = np.empty(rows * columns)
+        return buf[:rows * columns].reshape(rows, columns)
 
     def process(self, a0) -> InstrumentBlock:
         """Run the instrument over one block of casing accelerations.
@@ -231,13 +233,12 @@ class MeterInstrument:
         theta = np.empty(n)
         moment = np.empty(n)
         freq = np.empty(n)
-        phasor = np.empty((2, n))
+        phasor = self._work("phasor", 2, n)  # only Delta phi leaves the block
         drive, noise_state, noise_rms, demod = self._drive, self._noise.stream_state, self._noise.rms_m, self._demod
         modes, casing, q = self._sim.kernel_arrays()
         fit = drive.fit_sums
-        # The casing part of the block's modal inputs (one matrix product: BLAS), into the reused work array
-        # (fresh arrays of a few MB cost more in page faults than the product).
-        w = self._casing_inputs(n, casing.shape[1])
+        # The casing part of the block's modal inputs (one matrix product: BLAS), into its work array.
+        w = self._work("casing", n, casing.shape[1])
         np.matmul(a0.T, casing, out=w)
         pos = 0
         while pos < n and drive.starting:
