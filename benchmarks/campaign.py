@@ -76,9 +76,10 @@ def first_run_cost() -> tuple[float, float]:
             "z((8, 2)), z(2, complex), np.ones(4, np.uint64), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
             "z(8), z(8), z(8), z((2, 8))); "
             "m.modal_outputs(z((8, 4)), z((8, 2)), z(2, complex), z((2, 8))); "
-            "m.meter_block(z((8, 4)), 0, 0, 0, 8, 1, 1.0, z(5), z(10), z(5), z((8, 2)), z(2, complex), "
-            "np.ones(4, np.uint64), 1.0, z((2, 6)), z((2, 4, 2)), z((2, 8)), z(8), z(8), z(8), z((2, 8)), z(5)); "
-            "from dsp_kernels.drive_loop import period_end; period_end(np.array([0.0, 0, 1, 0, 1]), z(5), z(10), True); "
+            "m.meter_block(z((8, 4)), 0, 0, 0, 8, 1, 1.0, z(5), z(10), z(5), (0, z(0), 0.0, z(0), z(0)), z((8, 2)), "
+            "z(2, complex), np.ones(4, np.uint64), 1.0, z((2, 6)), z((2, 4, 2)), z((2, 8)), z(8), z(8), z(8), z((2, 8)), "
+            "z(5)); from dsp_kernels import drive_loop as dl; dl.period_end(np.array([0.0, 0, 1, 0, 1]), z(5), z(10), "
+            "True); dl.startup_period(z(5), 8, 8, z(1), 0.0, 16); "
             "from dsp_kernels.normal import NormalStream; NormalStream(0).fill(z((8, 2))); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:

@@ -1,10 +1,12 @@
-"""Compiled end-of-period step of the meter's drive loops (:class:`meter.drive.Drive`).
+"""Compiled end-of-period steps of the meter's drive (:class:`meter.drive.Drive`).
 
-At the end of each control period: the phase detector's least-squares fit of y_act ~ b sin theta +
-a cos theta from its five running sums, the reference phase advanced by the period, then (once the
-start-up is over) the PLL and the amplitude loop (PI controllers, anti-windup at the actuator limit) and
-the lock test. :class:`~meter.drive.Drive` calls it after each period, and the instrument's block kernel
-(:func:`dsp_kernels.instrument.meter_block`) calls the same function in its loop, so both run one
+At the end of each control period (:func:`period_end`): the phase detector's least-squares fit of
+y_act ~ b sin theta + a cos theta from its five running sums, the reference phase advanced by the period,
+then (once the start-up is over) the PLL and the amplitude loop (PI controllers, anti-windup at the
+actuator limit) and the lock test. During the start-up (:func:`startup_period`): the next step of the
+sweep or the ring-down, until the record is complete (its fit is Python's: :func:`meter.drive.resonance_from_record`).
+:class:`~meter.drive.Drive` calls them after each period, and the instrument's block kernel
+(:func:`dsp_kernels.instrument.meter_block`) calls the same functions in its loop, so both run one
 implementation.
 
 The loop state and constants are float64 arrays indexed by the names below (the state in place).
@@ -15,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from dsp_kernels.compiled import call_value
 
@@ -65,6 +68,28 @@ def _period_end(acc, loop, gains, loops_on):  # pragma: no cover
     loop[GAIN] = min(max(loop[G_INT] + gains[KP_AMP] * amp_error, 0.0), g_max)
     locked = abs(error) < gains[LOCK_PHASE_RAD] and abs(amplitude / gains[AMPLITUDE_M] - 1) < gains[LOCK_AMPLITUDE]
     return amplitude, error, locked
+
+
+@numba.njit(cache=True, nogil=True)
+def _startup_period(loop, sample, period, sweep_f, sweep_moment, startup_samples):  # pragma: no cover
+    k = sample // period  # periods done
+    if k < sweep_f.size:
+        loop[OMEGA] = 2 * np.pi * sweep_f[k]
+        loop[GAIN] = sweep_moment
+        return False
+    if sample < startup_samples:
+        loop[GAIN] = 0.0  # ring-down
+        return False
+    return True
+
+
+def startup_period(loop, sample: int, period: int, sweep_f, sweep_moment: float, startup_samples: int) -> bool:
+    """The start-up's step at the end of the period ending at the absolute ``sample``, in place: the sweep's
+    next frequency ``sweep_f[k]`` [Hz] at the moment ``sweep_moment`` [N m] while k = sample // period is
+    within the sweep, then no moment (ring-down) until ``startup_samples``. Returns True once the record
+    is complete (then ``loop`` is left as it is: the caller fits the record and designs the loops)."""
+    return bool(call_value(_startup_period, "drive_startup_period", loop, int(sample), int(period), sweep_f,
+                           float(sweep_moment), int(startup_samples)))
 
 
 def period_end(acc, loop, gains, loops_on: bool) -> tuple[float, float, bool]:

@@ -32,7 +32,7 @@ import numba
 import numpy as np
 
 from dsp_kernels.compiled import call, call_value
-from dsp_kernels.drive_loop import GAIN, OMEGA, PHASE0, _period_end
+from dsp_kernels.drive_loop import GAIN, OMEGA, PHASE0, _period_end, _startup_period
 from dsp_kernels.normal import FI, KI, WI, normal_from
 
 #: The reference's sine and cosine are computed exactly at period positions that are multiples of this,
@@ -213,8 +213,9 @@ def meter_segment(w: np.ndarray, w_start: int, start: int, length: int, offset: 
 
 
 @numba.njit(cache=True, nogil=True)
-def _meter_block(w, start, stop, sample, period, polarity, fs_hz, loop, gains, fit, modes, q, noise_state, ki, wi, fi,
-                 noise_rms, sos, zi, s, moment, frequency, theta_out, phasor, last):  # pragma: no cover
+def _meter_block(w, start, stop, sample, period, polarity, fs_hz, loop, gains, fit, startup_samples, sweep_f,
+                 sweep_moment, record_m, record_y, modes, q, noise_state, ki, wi, fi, noise_rms, sos, zi, s, moment,
+                 frequency, theta_out, phasor, last):  # pragma: no cover
     pos = start
     while pos < stop:
         # the drive's next segment, as :meth:`meter.drive.Drive.next_segment_parameters` forms it
@@ -223,26 +224,36 @@ def _meter_block(w, start, stop, sample, period, polarity, fs_hz, loop, gains, f
         _meter_segment(w, 0, pos, length, offset, polarity * loop[GAIN], loop[PHASE0], loop[OMEGA] / fs_hz,
                        loop[OMEGA] / (2 * np.pi), modes, q, noise_state, ki, wi, fi, noise_rms, sos, zi, fit, s,
                        moment, frequency, theta_out, phasor)
+        if sample < startup_samples:  # the start-up's record of M_act and y_act = (s1 - s2)/2
+            for k in range(length):
+                t = pos + k
+                record_m[sample + k] = moment[t]
+                record_y[sample + k] = 0.5 * (s[0, t] - s[1, t])
         pos += length
         sample += length
         if sample % period == 0:
-            amplitude, error, locked = _period_end(fit, loop, gains, True)
+            starting = startup_samples > 0 and sample <= startup_samples
+            amplitude, error, locked = _period_end(fit, loop, gains, not starting)
             last[0] += 1.0
             last[1] = float(sample)
             last[2] = amplitude
             last[3] = error
             last[4] = 1.0 if locked else 0.0
+            if starting and _startup_period(loop, sample, period, sweep_f, sweep_moment, startup_samples):
+                return sample  # the record is complete: the caller fits it and designs the loops
     return sample
 
 
 def meter_block(w: np.ndarray, start: int, stop: int, sample: int, period: int, polarity: int, fs_hz: float,
-                loop: np.ndarray, gains: np.ndarray, fit: np.ndarray, modes: np.ndarray, q: np.ndarray,
-                noise_state: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray, s: np.ndarray,
-                moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray, phasor: np.ndarray,
+                loop: np.ndarray, gains: np.ndarray, fit: np.ndarray, startup: tuple, modes: np.ndarray,
+                q: np.ndarray, noise_state: np.ndarray, noise_rms: float, sos: np.ndarray, zi: np.ndarray,
+                s: np.ndarray, moment: np.ndarray, frequency: np.ndarray, theta: np.ndarray, phasor: np.ndarray,
                 last: np.ndarray) -> int:
-    """Block samples ``start .. stop - 1`` with the drive's loops running, in place: :func:`meter_segment` per
-    control period segment and, at each period end, :func:`dsp_kernels.drive_loop.period_end` (the step
-    :class:`meter.drive.Drive` takes itself), so that a block costs one call after the drive's start-up.
+    """Block samples ``start .. stop - 1`` with the drive running, in place: :func:`meter_segment` per control
+    period segment and, at each period end, the drive's own period steps
+    (:func:`dsp_kernels.drive_loop.period_end`, and during the start-up
+    :func:`dsp_kernels.drive_loop.startup_period` with the start-up's record), so that a block costs one
+    call. It returns early where the start-up's record is complete, for the caller to fit it.
 
     Parameters
     ----------
@@ -263,6 +274,10 @@ def meter_block(w: np.ndarray, start: int, stop: int, sample: int, period: int, 
         The drive's loop state (in/out) and constants (:mod:`dsp_kernels.drive_loop`).
     fit : (5,) float64
         The phase detector's sums of the current period (in/out).
+    startup : tuple
+        (startup_samples, sweep_f, sweep_moment, record_m, record_y) as
+        :meth:`meter.drive.Drive.kernel_startup` gives them: the start-up's length [samples], sweep [Hz per
+        period] and moment [N m], and its record (moment [N m] and y_act [m] by absolute sample, written here).
     modes, q, noise_state, noise_rms, sos, zi, s, moment, frequency, theta, phasor :
         As :func:`meter_segment`.
     last : (5,) float64
@@ -272,11 +287,12 @@ def meter_block(w: np.ndarray, start: int, stop: int, sample: int, period: int, 
     Returns
     -------
     int
-        The drive's sample index after ``stop``.
+        The drive's sample index where the call stopped: that of ``stop``, or the end of the start-up.
     """
+    startup_samples, sweep_f, sweep_moment, record_m, record_y = startup
     return int(call_value(_meter_block, "meter_block", w, start, stop, sample, period, polarity, fs_hz, loop, gains,
-                          fit, modes, q, noise_state, KI, WI, FI, noise_rms, sos, zi, s, moment, frequency, theta,
-                          phasor, last))
+                          fit, startup_samples, sweep_f, sweep_moment, record_m, record_y, modes, q, noise_state, KI,
+                          WI, FI, noise_rms, sos, zi, s, moment, frequency, theta, phasor, last))
 
 
 @numba.njit(cache=True, nogil=True)

@@ -423,6 +423,9 @@ class Drive:
         self._sample = 0
         self._acc = np.zeros(5)  # sums of y sin, y cos, sin^2, sin cos, cos^2 over the period
         self.plant = plant
+        # the start-up's sweep (Hz per period), moment [N m] and record (moment, y_act); none without one
+        self._sweep_f, self._sweep_moment = np.zeros(0), 0.0
+        self._record_m = self._record_y = np.empty(0)
         if self.startup_samples:
             self.sweep_range_hz = sweep_range_hz(params, plant)
             n_sweep = math.ceil(params.sweep_time_s * self.fs_hz / self._period)
@@ -534,21 +537,36 @@ class Drive:
         cos^2] of y_act [m] and the reference: callers of :meth:`next_segment_parameters` add to it in place."""
         return self._acc
 
+    def _fit_record(self) -> None:
+        """The start-up record is complete: measure the plant from it and start the loops."""
+        measured = resonance_from_record(self._record_m, self._record_y, self.fs_hz, self.sweep_range_hz,
+                                         self.design_plant)
+        self._check_bandwidths(measured)
+        self.measured_plant = self.plant = measured
+        self._design_loops(measured, measured.frequency_hz)
+        self._record_m = self._record_y = np.empty(0)
+
     def kernel_loop(self) -> tuple[np.ndarray, np.ndarray]:
         """The loops' state and constants (:mod:`dsp_kernels.drive_loop`) for a compiled caller that runs whole
-        control periods itself once the start-up is over (the instrument's
-        :func:`dsp_kernels.instrument.meter_block`, which takes :meth:`period_end`'s step at each period end):
-        it advances them and :attr:`fit_sums` in place, then reports with :meth:`advanced`."""
+        control periods itself (the instrument's :func:`dsp_kernels.instrument.meter_block`, which takes the
+        drive's own period steps): it advances them and :attr:`fit_sums` in place, then reports with
+        :meth:`advanced`."""
         return self._loop, self._gains
 
+    def kernel_startup(self) -> tuple[int, np.ndarray, float, np.ndarray, np.ndarray]:
+        """The start-up for such a caller: (startup_samples, sweep frequencies [Hz per period], sweep moment
+        [N m], the record of M_act [N m] and of y_act [m] by absolute sample, which it fills)."""
+        return self.startup_samples, self._sweep_f, self._sweep_moment, self._record_m, self._record_y
+
     def advanced(self, sample: int, last: np.ndarray) -> None:
-        """After a compiled caller ran the drive up to the absolute ``sample`` (never during the start-up):
-        the next sample, and the status of the last period it ended, ``last`` = [periods ended, end sample,
-        |y_act| [m], phase error [rad], locked (1/0)] (as :func:`dsp_kernels.instrument.meter_block` fills it)."""
-        if self.starting:
-            raise RuntimeError("the drive's start-up runs period by period (advance), not in a compiled caller")
+        """After a compiled caller ran the drive up to the absolute ``sample``: the next sample; where it
+        stopped at the end of the start-up, the record's fit and the loops' design; and the status of the
+        last period it ended, ``last`` = [periods ended, end sample, |y_act| [m], phase error [rad], locked
+        (1/0)] (as :func:`dsp_kernels.instrument.meter_block` fills it)."""
         self._sample = int(sample)
         if last[0]:
+            if self._record_m.size and int(last[1]) == self.startup_samples:
+                self._fit_record()
             self._status = DriveStatus(int(last[1]), self.frequency_hz, float(last[2]), float(last[3]),
                                        self.moment_n_m, bool(last[4]))
 
@@ -590,17 +608,7 @@ class Drive:
 
     def _startup_step(self, amplitude: float, error: float) -> None:
         """Next period of the sweep / ring-down; at its end, measure the plant and start the loops."""
-        k = self._sample // self._period  # periods done
-        if k < self._sweep_f.size:
-            self._loop[OMEGA] = 2 * np.pi * float(self._sweep_f[k])
-            self._loop[GAIN] = self._sweep_moment
-        elif self._sample < self.startup_samples:
-            self._loop[GAIN] = 0.0  # ring-down
-        else:
-            measured = resonance_from_record(self._record_m, self._record_y, self.fs_hz, self.sweep_range_hz,
-                                             self.design_plant)
-            self._check_bandwidths(measured)
-            self.measured_plant = self.plant = measured
-            self._design_loops(measured, measured.frequency_hz)
-            self._record_m = self._record_y = np.empty(0)
+        if dl.startup_period(self._loop, self._sample, self._period, self._sweep_f, self._sweep_moment,
+                             self.startup_samples):
+            self._fit_record()
         self._status = DriveStatus(self._sample, self.frequency_hz, amplitude, error, self.moment_n_m, False)

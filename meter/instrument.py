@@ -1,16 +1,18 @@
 """The virtual Coriolis meter: tube, sensors, drive loop and phase demodulator as one block processor.
 
-Input: the casing accelerations a0 (Eq. 3) sample by sample. The block is split at the control-period
-boundaries of the absolute sample index; per segment, one call of the compiled kernel
-:func:`dsp_kernels.instrument.meter_segment` runs, sample by sample:
+Input: the casing accelerations a0 (Eq. 3) sample by sample. A block is one call of the compiled kernel
+:func:`dsp_kernels.instrument.meter_block`, which splits it at the control-period boundaries of the
+absolute sample index and runs, per segment (:func:`dsp_kernels.instrument.meter_segment`), sample by
+sample:
 
 1. the drive moment s G cos(theta) with G and the frequency fixed at the period start (open loop within
    a period, hence causal);
 2. the tube (Eq. 8 with u = [M_act; a0], the exact-ZOH modal recursion of :class:`ModalSimulator`) and
    its sensor outputs;
 3. the sensors' noise (:class:`~meter.as_built.SensorNoise`'s stream, drawn as the kernel goes);
-4. the drive's phase-detector sums on the measured y_act = (s1 - s2)/2 (:class:`~meter.drive.Drive`,
-   whose loops update at the period's end);
+4. the drive's phase-detector sums on the measured y_act = (s1 - s2)/2, and at each period's end the
+   drive's own step (:class:`~meter.drive.Drive`: the start-up's sweep and record, then the loops); the
+   start-up's fit of its record runs in Python, between two calls;
 5. the demodulator's mixing and low-pass (:class:`~meter.demodulator.PhaseDemodulator`), whose phases
    follow for the whole block.
 
@@ -24,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.instrument import meter_block, meter_segment
+from dsp_kernels.instrument import meter_block
 from meter.as_built import SensorNoise, SensorNoiseParams
 from meter.demodulator import DemodulatorParams, PhaseDemodulator
 from meter.drive import Drive, DriveParams, actuation_resonance
@@ -193,17 +195,16 @@ class MeterInstrument:
         )
 
     def _load_kernels(self) -> None:
-        """Load (after an install: compile) both compiled kernels now, not in the first blocks that need them
-        (the block kernel first runs when the start-up ends): calls over no samples, which change nothing."""
+        """Load (after an install: compile) the compiled kernel now, not in the first block: a call over no
+        samples, which changes nothing."""
         modes, casing, q = self._sim.kernel_arrays()
         w, e, e2 = self._work("casing", 0, casing.shape[1]), np.empty(0), np.empty((2, 0))
         state, rms, demod = self._noise.stream_state, self._noise.rms_m, self._demod
         fit = self._drive.fit_sums
-        meter_segment(w, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0, modes, q, state, rms, demod.lowpass_sos, demod.lowpass_state,
-                      fit, e2, e, e, e, e2)
         loop, gains = self._drive.kernel_loop()
-        meter_block(w, 0, 0, 0, self._drive.params.control_period_samples, 1, self.fs_hz, loop, gains, fit, modes, q,
-                    state, rms, demod.lowpass_sos, demod.lowpass_state, e2, e, e, e, e2, np.zeros(5))
+        meter_block(w, 0, 0, 0, self._drive.params.control_period_samples, 1, self.fs_hz, loop, gains, fit,
+                    self._drive.kernel_startup(), modes, q, state, rms, demod.lowpass_sos, demod.lowpass_state, e2, e,
+                    e, e, e2, np.zeros(5))
 
     def _work(self, name: str, rows: int, columns: int) -> np.ndarray:
         """A C-contiguous (rows, columns) work array: the front of a buffer kept from block to block and grown
@@ -240,24 +241,19 @@ class MeterInstrument:
         # The casing part of the block's modal inputs (one matrix product: BLAS), into its work array.
         w = self._work("casing", n, casing.shape[1])
         np.matmul(a0.T, casing, out=w)
+        period = drive.params.control_period_samples
         pos = 0
-        while pos < n and drive.starting:
-            # The start-up, period by period: the drive records the moment and y_act, then fits the resonance.
-            offset, length, amplitude, phase0, step = drive.next_segment_parameters(n - pos)
-            meter_segment(w, 0, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
-                          noise_state, noise_rms, demod.lowpass_sos, demod.lowpass_state, fit, s, moment,
-                          freq, theta, phasor)
-            sl = slice(pos, pos + length)
-            drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
-            pos += length
-        if pos < n:
-            # Then the rest of the block in one compiled call, the loops' period step included.
+        while pos < n:
+            # The block in one compiled call with the drive's period steps; it stops early once, where the
+            # start-up's record is complete: the drive fits it and designs its loops (and its polarity).
             loop, gains = drive.kernel_loop()
             last = np.zeros(5)
-            sample = meter_block(w, pos, n, drive.sample_index, drive.params.control_period_samples,
-                                 drive.plant.polarity, self.fs_hz, loop, gains, fit, modes, q, noise_state, noise_rms,
-                                 demod.lowpass_sos, demod.lowpass_state, s, moment, freq, theta, phasor, last)
+            first = drive.sample_index
+            sample = meter_block(w, pos, n, first, period, drive.plant.polarity, self.fs_hz, loop, gains, fit,
+                                 drive.kernel_startup(), modes, q, noise_state, noise_rms, demod.lowpass_sos,
+                                 demod.lowpass_state, s, moment, freq, theta, phasor, last)
             drive.advanced(sample, last)
+            pos += sample - first
         self._sample += n
         index, delta_phi, flow = demod.process_phasor(phasor, n)
         return InstrumentBlock(

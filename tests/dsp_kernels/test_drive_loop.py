@@ -93,3 +93,19 @@ def test_anti_windup(g_int, amplitude, holds):
 @pytest.mark.parametrize("x", [7.5, -7.5, 0.0, 2 * math.pi, -1e-300, 1e6 + 0.1])
 def test_fmod_is_c_fmod(x):
     assert dl._fmod(x, 2 * math.pi) == math.fmod(x, 2 * math.pi)
+
+
+def test_the_start_up_sweeps_rings_down_then_hands_over_the_record():
+    sweep_f = np.array([80.0, 81.0, 82.0])
+    loop = _loop(gain=0.0)
+    period, startup = 1200, 5 * 1200  # three sweep periods, two of ring-down
+    steps = []
+    for k in range(1, 6):
+        done = dl.startup_period(loop, k * period, period, sweep_f, 2e-4, startup)
+        steps.append((done, loop[dl.OMEGA], loop[dl.GAIN]))
+    # after period k the next one drives sweep_f[k] (the first one, sweep_f[0], is set up by the drive)
+    assert steps[0] == (False, 2 * np.pi * 81.0, 2e-4)
+    assert steps[1] == (False, 2 * np.pi * 82.0, 2e-4)
+    assert steps[2][0] is False and steps[2][2] == 0.0  # ring-down: no moment
+    assert steps[3][0] is False and steps[3][2] == 0.0
+    assert steps[4][0] is True  # the record is complete: the caller fits it

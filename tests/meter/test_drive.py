@@ -123,14 +123,6 @@ def test_segments_split_at_control_period_boundaries(as_built, drive_params):
         drive.observe(seg, np.zeros(3))
 
 
-def test_a_compiled_caller_cannot_take_over_the_start_up(as_built, drive_params):
-    """The start-up records and fits period by period in Python; :meth:`Drive.advanced` is for after it."""
-    drive = Drive(drive_params, FS_HZ, actuation_resonance(as_built))
-    assert drive.starting
-    with pytest.raises(RuntimeError, match="start-up"):
-        drive.advanced(1200, np.zeros(5))
-
-
 def test_params_are_validated(cfg, drive_params, as_built):
     table = dict(cfg["meter"]["drive"])
     with pytest.raises(ConfigError, match="amplitude_m"):

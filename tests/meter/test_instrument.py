@@ -173,7 +173,7 @@ def test_block_size_invariance(as_built, parts, flow):
 
 def _period_by_period(inst: MeterInstrument, a0: np.ndarray) -> dict:
     """The instrument's samples through its kernel one control period at a time, with the drive's own
-    Python step (:meth:`Drive.advance`) between the periods: the path the start-up takes."""
+    Python steps (:meth:`Drive.advance`, recording the start-up) between the periods."""
     n = a0.shape[1]
     s, moment, freq, theta, phasor = np.empty((2, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((2, n))
     modes, casing, q = inst._sim.kernel_arrays()
@@ -185,26 +185,30 @@ def _period_by_period(inst: MeterInstrument, a0: np.ndarray) -> dict:
         meter_segment(w, 0, pos, length, offset, amplitude, phase0, step, drive.frequency_hz, modes, q,
                       noise.stream_state, noise.rms_m, demod.lowpass_sos, demod.lowpass_state, drive.fit_sums, s,
                       moment, freq, theta, phasor)
-        drive.advance(length)
+        sl = slice(pos, pos + length)
+        drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
         pos += length
     return dict(s1=s[0], s2=s[1], drive_moment=moment, drive_frequency_hz=freq, reference_phase=theta,
                 delta_phi=np.arctan2(phasor[1], phasor[0]))
 
 
-def test_the_block_kernel_steps_the_drive_as_the_drive_itself(as_built, parts, flow):
-    """After the start-up a block is one compiled call with the loops' period step inside
-    (:func:`dsp_kernels.instrument.meter_block`); period by period with the drive's own step, the same
-    samples give the same numbers to the bit, and the same drive status."""
+@pytest.mark.parametrize("startup, n", [("steady_state", 29000), ("sweep", 10 * 24000 + 500)])
+def test_the_block_kernel_steps_the_drive_as_the_drive_itself(nominal, as_built, parts, flow, startup, n):
+    """A block is one compiled call with the drive's period steps inside (:func:`dsp_kernels.instrument.
+    meter_block`; the sweep's record fitted between two calls); period by period with the drive's own
+    steps, the same samples give the same numbers to the bit, and the same drive status."""
     rng = np.random.default_rng(12)
-    a0 = 0.01 * rng.standard_normal((6, 29000))  # 24 periods and part of the next
-    ref_inst, inst = make(as_built, parts, flow), make(as_built, parts, flow)
+    a0 = 0.01 * rng.standard_normal((6, n))  # whole periods and part of the next
+    ref_inst, inst = (make(as_built, parts, flow, design=nominal, startup=startup) for _ in range(2))
     ref = _period_by_period(ref_inst, a0)
     got = inst.process(a0)
     for key, value in ref.items():
         np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
     assert inst.drive.status == ref_inst.drive.status
-    assert inst.drive.sample_index == ref_inst.drive.sample_index == 29000
-    assert inst.drive.status.sample_index == 24 * 1200
+    assert inst.drive.sample_index == ref_inst.drive.sample_index == n
+    assert inst.drive.status.sample_index == n - n % 1200
+    assert inst.drive.measured_plant == ref_inst.drive.measured_plant
+    assert (inst.drive.measured_plant is None) == (startup != "sweep")
     np.testing.assert_array_equal(inst.drive.fit_sums, ref_inst.drive.fit_sums)
 
 
