@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsp_kernels.instrument import meter_block
+from dsp_kernels.work import WorkArrays
 from meter.as_built import SensorNoise, SensorNoiseParams
 from meter.demodulator import DemodulatorParams, PhaseDemodulator
 from meter.drive import Drive, DriveParams, actuation_resonance
@@ -146,7 +147,7 @@ class MeterInstrument:
         self._demod = PhaseDemodulator(lowpass, demodulator, fs_hz, sensitivity_rad_s_per_kg)
         self.valid_from_sample = self._drive.startup_samples + math.ceil(drive.settle_time_s * self.fs_hz)
         self._sample = 0
-        self._work_arrays: dict[str, np.ndarray] = {}  # the block's casing inputs and phasor
+        self._work = WorkArrays()  # the block's casing inputs and phasor
         self._load_kernels()
         if drive.startup == "steady_state":
             self._sim.set_sinusoid_steady_state(
@@ -198,21 +199,13 @@ class MeterInstrument:
         """Load (after an install: compile) the compiled kernel now, not in the first block: a call over no
         samples, which changes nothing."""
         modes, casing, q = self._sim.kernel_arrays()
-        w, e, e2 = self._work("casing", 0, casing.shape[1]), np.empty(0), np.empty((2, 0))
+        w, e, e2 = self._work.get("casing", 0, casing.shape[1]), np.empty(0), np.empty((2, 0))
         state, rms, demod = self._noise.stream_state, self._noise.rms_m, self._demod
         fit = self._drive.fit_sums
         loop, gains = self._drive.kernel_loop()
         meter_block(w, 0, 0, 0, self._drive.params.control_period_samples, 1, self.fs_hz, loop, gains, fit,
                     self._drive.kernel_startup(), modes, q, state, rms, demod.lowpass_sos, demod.lowpass_state, e2, e,
                     e, e, e2, np.zeros(5))
-
-    def _work(self, name: str, rows: int, columns: int) -> np.ndarray:
-        """A C-contiguous (rows, columns) work array: the front of a buffer kept from block to block and grown
-        to the largest block seen (fresh arrays of a few MB cost more in page faults than their products)."""
-        buf = self._work_arrays.get(name)
-        if buf is None or buf.size < rows * columns:
-            buf = self._work_arrays[name] = np.empty(rows * columns)
-        return buf[:rows * columns].reshape(rows, columns)
 
     def process(self, a0) -> InstrumentBlock:
         """Run the instrument over one block of casing accelerations.
@@ -234,12 +227,12 @@ class MeterInstrument:
         theta = np.empty(n)
         moment = np.empty(n)
         freq = np.empty(n)
-        phasor = self._work("phasor", 2, n)  # only Delta phi leaves the block
+        phasor = self._work.get("phasor", 2, n)  # only Delta phi leaves the block
         drive, noise_state, noise_rms, demod = self._drive, self._noise.stream_state, self._noise.rms_m, self._demod
         modes, casing, q = self._sim.kernel_arrays()
         fit = drive.fit_sums
         # The casing part of the block's modal inputs (one matrix product: BLAS), into its work array.
-        w = self._work("casing", n, casing.shape[1])
+        w = self._work.get("casing", n, casing.shape[1])
         np.matmul(a0.T, casing, out=w)
         period = drive.params.control_period_samples
         pos = 0

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsp_kernels.modal import real_modal_sections
+from dsp_kernels.work import WorkArrays
 
 #: Eigenvalues whose imaginary part is below this fraction of their modulus are treated as real.
 REAL_EIGENVALUE_TOL = 1e-12
@@ -116,7 +117,7 @@ class ModalZOH:
         self._vinv_real = vinv[real_idx].real
         self._vinv_pair = vinv[pair_idx]
         self._nr, self._npair = nr, npair
-        self._work_arrays: dict[str, np.ndarray] = {}
+        self._work = WorkArrays()
         self.reset()
         # Load the compiled kernel now (compile it after an install), not on the first block.
         empty = np.zeros((self._in.shape[0], 0))
@@ -165,25 +166,17 @@ class ModalZOH:
         Equal to ``process(input_map @ v)[rows]`` to rounding (the products are associated differently)."""
         k = v.shape[1]
         n_w = proj.g.shape[0]
-        # Work arrays reused from block to block (fresh ones of a few MB cost more in page faults than the
-        # products); with a feedthrough the states go into the top rows of [z; v], for one product with [c, d].
-        w = self._work("w", n_w, k)
+        # Work arrays kept from block to block (dsp_kernels.work); with a feedthrough the states go into the
+        # top rows of [z; v], for one product with [c, d].
+        w = self._work.get("w", n_w, k)
         np.matmul(proj.g, v, out=w)
-        zv = self._work("zv", n_w + v.shape[0] if proj.has_d else n_w, k)
+        zv = self._work.get("zv", n_w + v.shape[0] if proj.has_d else n_w, k)
         real_modal_sections(self._real_b1, self._real_a1, self._zi_real, self._num_r, self._num_i, self._den,
                             self._zi_a, self._zi_b, w, zv[:n_w])
         if not proj.has_d:
             return proj.c @ zv
         zv[n_w:] = v
         return proj.cd @ zv
-
-    def _work(self, name: str, rows: int, k: int) -> np.ndarray:
-        """A C-contiguous (rows, k) work array of :meth:`process_projected`: the front of a buffer kept from
-        block to block, grown to the largest block seen (blocks cut at the controller's unlocks vary)."""
-        buf = self._work_arrays.get(name)
-        if buf is None or buf.size < rows * k:
-            buf = self._work_arrays[name] = np.empty(rows * k)
-        return buf[:rows * k].reshape(rows, k)
 
     def process(self, u: np.ndarray) -> np.ndarray:
         """Outputs y (p, k) for the inputs u (m, k); the state carries over to the next call."""
