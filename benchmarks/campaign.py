@@ -71,7 +71,7 @@ def first_run_cost() -> tuple[float, float]:
             "k.modal_recursion(np.full(2, 0.5 + 0j), np.zeros(2, complex), np.zeros((4, 8)), np.zeros((4, 8))); "
             "z = np.zeros; k.real_modal_sections(z(1), z(1), z(1), z((1, 3)), z((1, 3)), z((1, 3)), z((1, 2, 2)), "
             "z((1, 2, 2)), z((3, 8)), z((3, 8))); "
-            "d.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); "
+            "d.mix_lowpass(z((2, 8)), z(8), z(8), z((2, 6)), z((2, 4, 2)), z((4, 8))); d.phase_angle(z(8), z(8), z(8)); "
             "from dsp_kernels import instrument as m; m.meter_segment(z((8, 4)), 0, 0, 8, 0, 1.0, 0.0, 0.1, 1.0, "
             "z((8, 2)), z(2, complex), np.ones(4, np.uint64), 1.0, z((2, 6)), z((2, 4, 2)), z(5), z((2, 8)), "
             "z(8), z(8), z(8), z((2, 8))); "

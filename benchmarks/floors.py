@@ -122,7 +122,8 @@ def meter_alone_extras(setup, seconds: int = 8, repeats: int = 3) -> float:
     """What the meter alone must also do beyond :func:`meter_floor` (not part of the issue's floor) [s per s]:
     the casing's six accelerations into the modal inputs (one BLAS ``matmul`` (n, 6) x (6, 2m) into a
     reused array: the summed input of the floor's ``lfilter`` is given, a site replay has six axes) and
-    Delta phi at every output sample (one ``arctan2``)."""
+    Delta phi at every output sample (numpy's ``arctan2``, the library call; the instrument's own
+    :func:`dsp_kernels.demodulation.phase_angle` costs less)."""
     fs = setup.fs_hz
     n = int(fs)
     casing = ModalSimulator(setup.as_built, fs, setup.flow_kg_s).kernel_arrays()[1]

@@ -5,7 +5,7 @@ implementation of its loop, tested against the scipy/numpy reference it replaces
 cached on disk, and timed on its first call (:mod:`dsp_kernels.compiled`).
 
 - :mod:`dsp_kernels.modal`: the modal recursions (meter and platform simulators);
-- :mod:`dsp_kernels.demodulation`: the demodulator's mixing and low-pass;
+- :mod:`dsp_kernels.demodulation`: the demodulator's mixing and low-pass, and its phasor's argument;
 - :mod:`dsp_kernels.instrument`: the meter's whole signal path (drive reference, modal recursion, sensor
   noise, phase-detector sums, mixing and low-pass) per control-period segment, and a whole block in one
   call with the drive's period steps;

@@ -1,6 +1,9 @@
-"""Compiled kernel of the phase demodulator's mixing and low-pass (Eq. 21-22), one pass per block."""
+"""Compiled kernels of the phase demodulator: its mixing and low-pass (Eq. 21-22), one pass per block, and
+the phase of its phasor (Eq. 23-24)."""
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -48,3 +51,49 @@ def mix_lowpass(s: np.ndarray, sin_theta: np.ndarray, cos_theta: np.ndarray, sos
         Output: the filtered mixer channels [m].
     """
     call(_mix_lowpass, "mix_lowpass", s, sin_theta, cos_theta, sos, zi, out)
+
+
+#: :func:`phase_angle` sums the arctangent's series where ``|im| <= SERIES_LIMIT re`` (``re > 0``).
+SERIES_LIMIT = 0.0625
+# atan(t) = t (1 + C1 z + ... + C6 z^6), z = t^2: with |t| <= 1/16 the next term, z^7 / 15, is below
+# 5e-18 of t, far under float64's half ulp (1.1e-16).
+_C1, _C2, _C3, _C4, _C5, _C6 = ((-1.0) ** k / (2 * k + 1) for k in range(1, 7))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _phase_angle(re, im, out):  # pragma: no cover
+    n = out.size
+    # Everywhere the series first: no branch and no call, so the loop is vectorised (a division or an
+    # inf/NaN where the series does not hold is overwritten below).
+    for k in range(n):
+        t = im[k] / re[k]
+        z = t * t
+        p = ((((_C6 * z + _C5) * z + _C4) * z + _C3) * z + _C2) * z + _C1
+        out[k] = t + t * (z * p)
+    # libm's atan2 elsewhere: the other quadrants, |im| > re / 16, inf and NaN, and a zero result (the
+    # series' sum loses the sign of a zero, and of a quotient that underflowed).
+    for k in range(n):
+        x = re[k]
+        y = im[k]
+        if not (x > 0.0 and x < math.inf and abs(y) <= SERIES_LIMIT * x and out[k] != 0.0):
+            out[k] = math.atan2(y, x)
+
+
+def phase_angle(re: np.ndarray, im: np.ndarray, out: np.ndarray) -> None:
+    """The argument of the phasors re + i im, ``numpy.arctan2(im, re)`` within 1 ulp (tested), in place.
+
+    The demodulator's phasor -z1 conj(z2) lies near the positive real axis once the meter runs (its
+    argument, the phase difference, is a few mrad): there, atan(im / re) is its series to the 13th power
+    (:data:`SERIES_LIMIT`), which vectorises, about 5x faster than numpy's ``arctan2``, which has no SIMD
+    loop without AVX-512 and calls libm per element. Elsewhere (the drive's start-up, zeros, inf, NaN)
+    it is libm's ``atan2``, numpy's own. The two differ from each other in the last bit for about a
+    quarter of the steady-state samples.
+
+    Parameters
+    ----------
+    re, im : (n,) float64, contiguous
+        Real and imaginary parts.
+    out : (n,) float64, contiguous
+        Output: the arguments [rad], in [-pi, pi].
+    """
+    call(_phase_angle, "phase_angle", re, im, out)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp_kernels.demodulation import mix_lowpass
+from dsp_kernels.demodulation import mix_lowpass, phase_angle
 from meter.lowpass import LowPassParams, design_sos
 from paramdoc import documented, param
 
@@ -167,7 +167,9 @@ class PhaseDemodulator:
 
     def process_phasor(self, phasor: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Outputs of one block of ``n`` samples from the phasor -z1 conj(z2) (2, n) (z1 = LPF(2 s1 sin) +
-        i LPF(2 s1 cos), z2 likewise): Delta phi = its argument, in [-pi, pi) (Eq. 14, 23-24).
+        i LPF(2 s1 cos), z2 likewise): Delta phi = its argument, in [-pi, pi) (Eq. 14, 23-24), from
+        :func:`dsp_kernels.demodulation.phase_angle` (``arctan2`` within 1 ulp, vectorised near the
+        positive real axis, where the running meter's phasor is).
 
         Returns (index, delta_phi, flow) as :class:`DemodulatorBlock` has them; phi1 and phi2 are not
         formed (the instrument's compiled kernel gives the phasor).
@@ -176,7 +178,8 @@ class PhaseDemodulator:
         first = (-self._sample) % d
         index = self._sample + np.arange(first, n, d, dtype=np.int64)
         self._sample += n
-        delta_phi = np.arctan2(phasor[1, first::d], phasor[0, first::d])
+        delta_phi = np.empty(index.size)
+        phase_angle(np.ascontiguousarray(phasor[0, first::d]), np.ascontiguousarray(phasor[1, first::d]), delta_phi)
         if delta_phi.size and delta_phi.max() >= np.pi:
             delta_phi[delta_phi >= np.pi] = -np.pi  # [-pi, pi), as mod(phi1 - phi2, 2 pi) - pi
         return index, delta_phi, delta_phi / self.sensitivity_rad_s_per_kg

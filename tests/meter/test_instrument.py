@@ -11,6 +11,7 @@ from bench.config import ConfigError, build
 from meter.as_built import AsBuiltParams, SensorNoise, SensorNoiseParams, as_built_model
 from meter.demodulator import DemodulatorParams
 from meter.drive import DriveParams, actuation_resonance
+from dsp_kernels.demodulation import phase_angle
 from dsp_kernels.instrument import meter_segment
 from meter.instrument import MeterInstrument
 from meter.lowpass import LowPassParams
@@ -188,8 +189,10 @@ def _period_by_period(inst: MeterInstrument, a0: np.ndarray) -> dict:
         sl = slice(pos, pos + length)
         drive.advance(length, moment[sl], 0.5 * (s[0, sl] - s[1, sl]))
         pos += length
+    delta_phi = np.empty(n)
+    phase_angle(phasor[0], phasor[1], delta_phi)  # numpy's arctan2 within 1 ulp (tests/dsp_kernels)
     return dict(s1=s[0], s2=s[1], drive_moment=moment, drive_frequency_hz=freq, reference_phase=theta,
-                delta_phi=np.arctan2(phasor[1], phasor[0]))
+                delta_phi=delta_phi)
 
 
 @pytest.mark.parametrize("startup, n", [("steady_state", 29000), ("sweep", 10 * 24000 + 500)])
