@@ -14,6 +14,7 @@ Prints:
   copies per block that zenoh-python's API adds (into a shared-memory buffer, out of a payload; timed
   here on one block, warm), and the router, over the cores (or the busiest stage): what the pipeline
   would reach if the nodes' own transport code cost nothing more and the stages overlapped perfectly;
+  then how busy the nodes kept the cores (their CPU over cores x wall) and the ratio their CPU allows;
 * the sustained stream rate of each node over the campaign (samples/s per channel, blocks/s, MB/s);
 * the campaign's wall time with 0, 1, 2, 5 and 10 extra ``bench tap`` subscriber processes on the
   platform's monitor-rate streams ``platform/monitor/*`` (goal: <= 10 % slower; ``--tap-streams full``:
@@ -200,6 +201,10 @@ def campaign_comparison(duration_s: float | None) -> None:
           f"{1e-9 / out_s:.1f} GB/s: {copies:.2f} s) + the router {cpu_nodes.get('router', 0.0):.2f} s = "
           f"{cpu_min:.2f} s; on {cores} cores the wall ratio cannot be below {wall_min / wall_in:.3f} (measured "
           f"{wall_nodes / wall_in:.3f}, goal 0.6)")
+    cpu_all = sum(cpu_nodes.values()) + cpu_client
+    print(f"  the processes' CPU over the cores' time: {cpu_all / (cores * wall_nodes):.0%} busy while the nodes ran "
+          f"the campaign (the rest is the pipeline waiting: each run's start and end, and its stages' hand-offs); "
+          f"at 100 % this CPU gives a wall ratio of {cpu_all / cores / wall_in:.3f}")
     block = setup.block_size
     for node in ("platform", "meter"):
         samples = sum(s[node]["samples"] for s in statuses)
