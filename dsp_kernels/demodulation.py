@@ -96,4 +96,6 @@ def phase_angle(re: np.ndarray, im: np.ndarray, out: np.ndarray) -> None:
     out : (n,) float64, contiguous
         Output: the arguments [rad], in [-pi, pi].
     """
+    if not re.shape == im.shape == out.shape or re.ndim != 1:
+        raise ValueError(f"re, im and out must be 1-D of one length, got shapes {re.shape}, {im.shape}, {out.shape}")
     call(_phase_angle, "phase_angle", re, im, out)

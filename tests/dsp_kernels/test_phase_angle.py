@@ -56,3 +56,8 @@ def test_a_steady_meter_phasor_takes_the_series():
     got, ref = _angle(re, im), np.arctan2(im, re)
     assert _ulps(got, ref).max() <= 1.0
     np.testing.assert_allclose(got, dphi, rtol=1e-12, atol=0)
+
+
+def test_arrays_of_different_lengths_are_refused():
+    with pytest.raises(ValueError, match="one length"):
+        phase_angle(np.ones(4), np.ones(3), np.empty(4))
